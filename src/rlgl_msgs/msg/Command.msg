@@ -1,0 +1,42 @@
+# A player's command for one step, published on /player_NN/cmd, with its diagnostics.
+
+uint8 MODE_GO=0
+uint8 MODE_BRAKE=1
+uint8 MODE_STOP=2
+
+uint8 QP_SOLVED=0
+uint8 QP_RELAXED=1
+uint8 QP_INFEASIBLE=2
+
+# stamp: the simulation time t_k of the world state this command answers.
+std_msgs/Header header
+uint16 id
+# The world step k this command is for.
+uint64 step
+# The light the player acted on (Light.GREEN or Light.RED) and its phase k.
+uint8 light
+uint32 phase
+# u_i applied (the QP answer) and the nominal u_i,n (eq:nomin-controller), m/s^2; z unused.
+geometry_msgs/Vector3 u
+geometry_msgs/Vector3 u_nominal
+# MODE_GO, MODE_BRAKE (from t_s_k of eq:stop-time until the next green) or MODE_STOP (finished).
+uint8 mode
+# QP outcome: QP_SOLVED (all rows hard), QP_RELAXED (velocity rows relaxed),
+# QP_INFEASIBLE (all rows soft; the applied u is the least-violating one in the box).
+uint8 qp_status
+uint32 qp_iterations
+# Wall-clock seconds spent in the solver this step.
+float64 solve_time
+# Barrier values at this state: playground h_i,1 and velocity h_i,3 per axis.
+float64 h1_x
+float64 h1_y
+float64 h3_x
+float64 h3_y
+# Smallest pair value h_ij,2 over live neighbours and h_ij,4 over dead ones (inf if none).
+float64 h2_min
+float64 h4_min
+# Every neighbour whose row was in the QP: its id, h_ij (h_ij,2 or h_ij,4), and whether
+# it is a dead robot (obstacle, h_ij,4).
+uint16[] pair_ids
+float64[] pair_h
+bool[] pair_is_obstacle

@@ -1,0 +1,1 @@
+"""The game as a whole: scenario, dynamics, referee, world node, recorder, launcher, analysis and replay."""
