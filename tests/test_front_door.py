@@ -1,0 +1,60 @@
+"""./rlgl: usage on bad input, set-up that names the step that failed, set-up skipped when nothing changed."""
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RLGL = ROOT / 'rlgl'
+
+
+def run(args, cwd=ROOT, env=None, timeout=300):
+    return subprocess.run([str(args[0]), *args[1:]], cwd=cwd, env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_unknown_command_prints_usage_and_fails():
+    result = run([RLGL, 'frobnicate'])
+    assert result.returncode == 2
+    assert "unknown command 'frobnicate'" in result.stderr
+    assert 'usage: ./rlgl COMMAND' in result.stderr
+
+
+def test_no_command_prints_usage_and_fails():
+    result = run([RLGL])
+    assert result.returncode == 2
+    assert 'usage: ./rlgl COMMAND' in result.stderr
+
+
+def test_help_lists_the_commands():
+    result = run([RLGL, '--help'])
+    assert result.returncode == 0
+    for command in ('setup', 'run', 'test'):
+        assert f'\n  {command} ' in result.stdout
+
+
+def test_setup_is_skipped_when_nothing_changed():
+    """The suite runs inside a built workspace, so set-up must now find nothing to do."""
+    result = run([RLGL, 'setup'])
+    assert result.returncode == 0, result.stderr
+    assert result.stderr.strip().splitlines() == ['rlgl: workspace ready']
+
+
+def test_broken_install_step_names_the_step(tmp_path):
+    """A requirement that cannot be installed stops set-up at that step, with its log."""
+    shutil.copy(RLGL, tmp_path / 'rlgl')
+    (tmp_path / 'requirements').mkdir()
+    for name in ('ros-jazzy-wheels.txt', 'python.txt'):
+        (tmp_path / 'requirements' / name).write_text('rlgl-no-such-package-anywhere==0.0.0\n')
+    env = {k: v for k, v in os.environ.items() if k not in ('VIRTUAL_ENV', 'AMENT_PREFIX_PATH')}
+    result = run([tmp_path / 'rlgl', 'setup'], cwd=tmp_path, env=env)
+    assert result.returncode == 1
+    assert "set-up step 'install pinned requirements' failed" in result.stderr
+    assert 'rlgl-no-such-package-anywhere' in result.stderr
+    assert not (tmp_path / 'install').exists(), 'set-up must stop at the failed step'
+
+
+def test_no_tests_collected_is_a_failure():
+    result = run([RLGL, 'test', 'tests/test_front_door.py', '-k', 'no_test_is_called_this'])
+    assert result.returncode == 1
+    assert 'pytest collected no tests' in result.stderr

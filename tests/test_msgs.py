@@ -1,0 +1,103 @@
+"""Every rlgl message type crosses DDS through rclpy unchanged; latched topics reach late subscribers."""
+import array
+import importlib
+import itertools
+import math
+
+import pytest
+from rlgl_doll.qos import latched, reliable
+from rlgl_msgs import msg as rlgl_msg
+
+MESSAGE_TYPES = ['Light', 'Schedule', 'RobotState', 'WorldState', 'Command', 'Verdict']
+
+_counter = itertools.count(1)
+
+
+def filled(message_class):
+    """An instance of message_class whose every field (nested ones too) differs from its default."""
+    message = message_class()
+    for name, type_name in message_class.get_fields_and_field_types().items():
+        setattr(message, name, _value_for(type_name))
+    return message
+
+
+def _value_for(type_name):
+    n = next(_counter)
+    if type_name.startswith('sequence<'):
+        element = type_name[len('sequence<'):-1]
+        values = [_value_for(element) for _ in range(3)]
+        typecode = {'double': 'd', 'float': 'f', 'uint16': 'H', 'uint32': 'I', 'uint64': 'Q'}.get(element)
+        return array.array(typecode, values) if typecode else values
+    if type_name in ('double', 'float'):
+        return n + 0.25
+    if type_name.startswith(('uint', 'int')) or type_name in ('octet', 'byte'):
+        return n % 200 + 1
+    if type_name == 'boolean':
+        return True
+    if type_name == 'string':
+        return f'value {n}'
+    if '/' in type_name:  # a nested message, e.g. 'geometry_msgs/Point'
+        package, name = type_name.split('/')
+        return filled(getattr(importlib.import_module(f'{package}.msg'), name))
+    raise AssertionError(f'no test value for field type {type_name!r}')
+
+
+@pytest.mark.parametrize('type_name', MESSAGE_TYPES)
+def test_message_round_trip_over_dds(ros, type_name):
+    message_class = getattr(rlgl_msg, type_name)
+    sent = filled(message_class)
+    if type_name == 'Light':
+        sent.state, sent.next_change = rlgl_msg.Light.RED, math.inf
+    received = []
+    pub_node, sub_node = ros.node('round_trip_pub'), ros.node('round_trip_sub')
+    publisher = pub_node.create_publisher(message_class, f'/test/{type_name.lower()}', reliable())
+    sub_node.create_subscription(message_class, f'/test/{type_name.lower()}', received.append, reliable())
+    assert ros.spin_until(lambda: publisher.get_subscription_count() > 0), 'subscriber never matched'
+    publisher.publish(sent)
+    assert ros.spin_until(lambda: received), f'no {type_name} received'
+    assert received[0] is not sent
+    assert received[0] == sent
+    assert received[0] != message_class(), 'the test message must not be the default one'
+
+
+def test_world_state_carries_every_robot(ros):
+    sent = rlgl_msg.WorldState(step=42)
+    sent.header.stamp.sec, sent.header.stamp.nanosec = 7, 500_000_000
+    for i in range(22):
+        robot = filled(rlgl_msg.RobotState)
+        robot.id, robot.status = i, rlgl_msg.RobotState.ELIMINATED if i % 5 == 0 else rlgl_msg.RobotState.PLAYING
+        sent.robots.append(robot)
+    received = []
+    publisher = ros.node('state_pub').create_publisher(rlgl_msg.WorldState, '/test/world_state', reliable())
+    ros.node('state_sub').create_subscription(rlgl_msg.WorldState, '/test/world_state', received.append, reliable())
+    assert ros.spin_until(lambda: publisher.get_subscription_count() > 0)
+    publisher.publish(sent)
+    assert ros.spin_until(lambda: received)
+    assert [r.id for r in received[0].robots] == list(range(22))
+    assert received[0] == sent
+
+
+def test_latched_schedule_reaches_a_late_subscriber(ros):
+    schedule = rlgl_msg.Schedule(green_times=[0.0, 8.0, 16.0], red_times=[7.0, 15.0, math.inf])
+    publisher = ros.node('doll_like').create_publisher(rlgl_msg.Schedule, '/test/schedule', latched())
+    publisher.publish(schedule)
+    ros.spin_until(lambda: False, timeout=0.3)  # the publisher has been alone for a while
+    received = []
+    ros.node('late_player').create_subscription(rlgl_msg.Schedule, '/test/schedule', received.append, latched())
+    assert ros.spin_until(lambda: received), 'the late subscriber did not get the latched schedule'
+    assert received[0] == schedule
+    assert math.isinf(received[0].red_times[-1])
+
+
+def test_volatile_late_subscriber_misses_the_schedule(ros):
+    """The other half of the latching contract: transient_local is needed on both ends."""
+    publisher = ros.node('doll_like').create_publisher(rlgl_msg.Schedule, '/test/schedule_volatile', latched())
+    publisher.publish(rlgl_msg.Schedule(green_times=[0.0], red_times=[math.inf]))
+    ros.spin_until(lambda: False, timeout=0.3)
+    received = []
+    ros.node('late_volatile').create_subscription(
+        rlgl_msg.Schedule, '/test/schedule_volatile', received.append, reliable())
+    assert ros.spin_until(lambda: publisher.get_subscription_count() > 0)
+    ros.spin_until(lambda: received, timeout=1.0)
+    assert received == []
+
