@@ -1,0 +1,104 @@
+"""The referee: who moved in the red light, who crossed the finish line, when the game ends.
+
+Numbers shared with the ROS messages:
+status PLAYING = 0, ELIMINATED = 1, FINISHED = 2; verdict kinds ELIMINATED = 1,
+FINISHED = 2, FAULT = 3.
+
+Rules (the paper leaves them open; these are ours):
+- Movement: a robot is MOVING at a sample time ``t_k = step * dt`` when its speed
+  ``|v| = sqrt(v_x^2 + v_y^2)`` exceeds ``speed_tol`` (default 0.01 m/s).  The
+  tolerance must exceed the residual chatter a rule-abiding robot at rest can show: with
+  the ``sign`` brake law the velocity chatters with amplitude ``U_i dt <= 0.5 * 0.01 =
+  0.005 m/s``; 0.01 m/s is twice that and still 150x below the slowest top speed.
+- It is looked at on every sample with ``t_k in [t_r_k, t_g_{k+1})`` (``Schedule.phase_at``
+  red, boundary tolerance 1e-9 s): the first look is AT ``t_r_k``, the last one the sample
+  before ``t_g_{k+1}``.
+- Finish: ``p_y >= G_y`` at a sample.
+- Order when both happen at the same sample: elimination first.  A robot still PLAYING
+  that is moving at a red sample is eliminated even if the same sample also finds it past
+  the line; one FINISHED at an earlier sample is never checked for movement again.
+- ELIMINATED robots are frozen by the world (``v = 0``, position kept) and become static
+  obstacles for the others; FINISHED robots keep being simulated (they brake to rest).
+- End of game: at ``t >= duration`` (default 80 s, the paper's last snapshot), or earlier
+  once no robot is PLAYING and every FINISHED robot is at rest (``|v| <= speed_tol``).
+Pure numpy, no ROS.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rlgl_doll.schedule import TIME_TOL, Schedule
+
+__all__ = ["PLAYING", "ELIMINATED", "FINISHED", "STATUS_NAMES", "VERDICT_ELIMINATED",
+           "VERDICT_FINISHED", "VERDICT_FAULT", "VERDICT_NAMES", "Verdict", "Referee"]
+
+PLAYING = 0
+ELIMINATED = 1
+FINISHED = 2
+STATUS_NAMES = {PLAYING: "PLAYING", ELIMINATED: "ELIMINATED", FINISHED: "FINISHED"}
+
+VERDICT_ELIMINATED = 1
+VERDICT_FINISHED = 2
+VERDICT_FAULT = 3
+VERDICT_NAMES = {VERDICT_ELIMINATED: "ELIMINATED", VERDICT_FINISHED: "FINISHED",
+                 VERDICT_FAULT: "FAULT"}
+
+
+@dataclass(frozen=True)
+class Verdict:
+    robot_id: int
+    kind: int
+    t: float
+    step: int
+    speed: float
+    reason: str
+
+
+class Referee:
+    def __init__(self, schedule: Schedule, finish_y: float, speed_tol: float, duration: float):
+        if not speed_tol > 0:
+            raise ValueError(f"speed_tol = {speed_tol!r}: must be > 0")
+        self.schedule = schedule
+        self.finish_y = float(finish_y)
+        self.speed_tol = float(speed_tol)
+        self.duration = float(duration)
+
+    def judge(self, step: int, t: float, ids, positions, velocities, status) -> list[Verdict]:
+        """Apply the rules at sample ``t``; updates ``status`` (N,) IN PLACE and returns the
+        verdicts, eliminations first, each group in robot order.  Freezing is the world's
+        job."""
+        speeds = np.sqrt(np.einsum("ij,ij->i", velocities, velocities))
+        verdicts: list[Verdict] = []
+        phase = self.schedule.phase_at(t)
+        playing = status == PLAYING
+        if not phase.green:
+            moving = playing & (speeds > self.speed_tol)
+            for i in np.flatnonzero(moving):
+                status[i] = ELIMINATED
+                verdicts.append(Verdict(int(ids[i]), VERDICT_ELIMINATED, float(t), int(step),
+                                        float(speeds[i]),
+                                        f"moving at {speeds[i]:.4f} m/s > {self.speed_tol} m/s "
+                                        f"during red light (phase {phase.k}, red since "
+                                        f"{phase.start:g} s)"))
+        crossed = (status == PLAYING) & (positions[:, 1] >= self.finish_y)
+        for i in np.flatnonzero(crossed):
+            status[i] = FINISHED
+            verdicts.append(Verdict(int(ids[i]), VERDICT_FINISHED, float(t), int(step),
+                                    float(speeds[i]),
+                                    f"p_y = {positions[i, 1]:.4f} >= G_y = {self.finish_y:g}"))
+        return verdicts
+
+    def game_over(self, t: float, velocities, status) -> bool:
+        """True at ``t >= duration`` or once nobody is PLAYING and every FINISHED robot
+        is at rest."""
+        if t >= self.duration - TIME_TOL:
+            return True
+        if np.any(status == PLAYING):
+            return False
+        fin = status == FINISHED
+        if not fin.any():
+            return True
+        v = velocities[fin]
+        return bool(np.all(np.sqrt(np.einsum("ij,ij->i", v, v)) <= self.speed_tol))
