@@ -1,0 +1,249 @@
+"""Records topics to a rosbag2 bag (MCAP storage, metadata version 9) with rosbags.
+
+    rec = BagRecorder(node, out_dir, [TopicSpec('/doll/light', 'rlgl_msgs/msg/Light', latched()), ...])
+    ...  # the executor spins node
+    rec.close()  # idempotent; BagRecorder is also a context manager
+
+Messages are written as received (raw CDR bytes, never deserialized). Each message's bag
+timestamp is the simulation time it refers to: for types whose first field is a
+std_msgs/Header or a builtin_interfaces/Time (Light, Schedule, WorldState, Command,
+Verdict, rosgraph_msgs/Clock) it is read straight from the CDR bytes; other types get the
+latest simulation time seen so far on any stamped topic (0 before the first one).
+
+Incremental writing: rosbags' MCAP writer keeps messages in an in-memory chunk and writes
+it only when it exceeds 1 MiB or on close; a killed process would lose everything. So the
+recorder closes the pending chunk and flushes the file every `flush_period` seconds (wall
+time). A bag whose recorder was killed has no metadata.yaml and no MCAP footer: rosbags'
+readers refuse it, but mcap's sequential reader (and rlgl_world.bag_types.iter_raw_messages)
+reads every chunk that reached the disk.
+"""
+from __future__ import annotations
+
+import importlib
+import struct
+import threading
+from contextlib import suppress
+from dataclasses import dataclass
+from pathlib import Path
+
+from rclpy.clock import Clock, ClockType
+from rclpy.qos import QoSProfile
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys.store import Typestore
+
+from rlgl_world.bag_types import jazzy_typestore
+
+BAG_VERSION = 9
+TIME_TYPE = 'builtin_interfaces/msg/Time'
+
+
+@dataclass(frozen=True)
+class TopicSpec:
+    """One topic to record: absolute name, type 'pkg/msg/Name', and the QoS its publishers offer.
+
+    The recorder subscribes with this QoS and stores it as the topic's offered profile, so a
+    replay offers it again (latched topics stay latched).
+    """
+
+    name: str
+    type_name: str
+    qos: QoSProfile
+
+
+def message_class(type_name: str):
+    """The generated Python class of 'pkg/msg/Name'; ValueError naming type_name if there is none."""
+    parts = type_name.split('/')
+    if len(parts) != 3 or parts[1] != 'msg' or not all(parts):
+        raise ValueError(f"message type {type_name!r} is not of the form 'pkg/msg/Name'")
+    try:
+        return getattr(importlib.import_module(f'{parts[0]}.msg'), parts[2])
+    except (ImportError, AttributeError):
+        raise ValueError(f'unknown message type {type_name!r}: no class {parts[2]} in {parts[0]}.msg') from None
+
+
+def starts_with_time(typestore: Typestore, type_name: str) -> bool:
+    """Whether the CDR of type_name starts with a builtin_interfaces/Time (directly or as Header.stamp)."""
+    seen = set()
+    while type_name != TIME_TYPE:
+        if type_name in seen or type_name not in typestore.fielddefs:
+            return False
+        seen.add(type_name)
+        fields = typestore.fielddefs[type_name][1]
+        if not fields:
+            return False
+        kind, detail = fields[0][1]
+        if kind.name != 'NAME':  # a base type, array or sequence first: no time at offset 0
+            return False
+        type_name = detail
+    return True
+
+
+def stamp_ns(data: bytes) -> int:
+    """sec/nanosec of a Time at the start of a CDR payload (after the 4-byte encapsulation header), in ns."""
+    # Encapsulation kind is big-endian uint16; its low bit is set for little-endian payloads.
+    little = data[1] & 1
+    sec, nanosec = struct.unpack_from('<iI' if little else '>iI', data, 4)
+    return max(0, sec * 1_000_000_000 + nanosec)
+
+
+def qos_to_rosbags(qos: QoSProfile) -> Qos:
+    """An rclpy QoSProfile as rosbags' Qos (what metadata.yaml and the MCAP channel record store)."""
+    def duration(d) -> QosTime:
+        sec, nsec = divmod(d.nanoseconds, 1_000_000_000)
+        return QosTime(sec, nsec)
+
+    return Qos(
+        history=QosHistory[qos.history.name],
+        depth=qos.depth,
+        reliability=QosReliability[qos.reliability.name],
+        durability=QosDurability[qos.durability.name],
+        deadline=duration(qos.deadline),
+        lifespan=duration(qos.lifespan),
+        liveliness=QosLiveliness[qos.liveliness.name],
+        liveliness_lease_duration=duration(qos.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions,
+    )
+
+
+def _check_out_dir(out_dir: Path) -> None:
+    if out_dir.exists():
+        if not out_dir.is_dir():
+            raise FileExistsError(f'bag directory {out_dir} exists and is not a directory; not recording over it')
+        if any(out_dir.iterdir()):
+            raise FileExistsError(
+                f'bag directory {out_dir} exists and is not empty; refusing to overwrite a recording')
+
+
+class BagRecorder:
+    """Records raw messages of the given topics to a rosbag2 v9 MCAP bag in out_dir.
+
+    node: an rclpy node the caller owns and spins (normally with use_sim_time).
+    out_dir: the bag directory (metadata.yaml and <out_dir.name>.mcap go in it); it must not
+      exist or be empty.
+    topics: what to record. Bad input raises ValueError naming the value, before anything
+      is created.
+    typestore: where message definitions come from (default: Jazzy + installed rlgl_msgs).
+    flush_period: wall seconds between chunk flushes (None: only rosbags' 1 MiB chunks).
+    """
+
+    def __init__(self, node, out_dir: Path | str, topics: list[TopicSpec], *,
+                 typestore: Typestore | None = None, flush_period: float | None = 1.0):
+        self.path = Path(out_dir)
+        store = typestore if typestore is not None else jazzy_typestore()
+        specs = list(topics)
+        classes = {}
+        for spec in specs:
+            if not isinstance(spec.name, str) or not spec.name.startswith('/'):
+                raise ValueError(f'topic name {spec.name!r} must be absolute (start with "/")')
+            if spec.name in classes:
+                raise ValueError(f'topic {spec.name!r} listed twice')
+            classes[spec.name] = message_class(spec.type_name)
+            if spec.type_name not in store.fielddefs:
+                raise ValueError(f'unknown message type {spec.type_name!r}: not in the typestore')
+            if not isinstance(spec.qos, QoSProfile):
+                raise ValueError(f'QoS of {spec.name!r} is not an rclpy QoSProfile: {spec.qos!r}')
+        _check_out_dir(self.path)
+        if self.path.exists():
+            self.path.rmdir()  # empty; rosbags' Writer creates the directory itself
+
+        self._node = node
+        self._lock = threading.Lock()
+        self._closed = False
+        self._latest_ns = 0
+        self._counts = {spec.name: 0 for spec in specs}
+        self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._dirty = False
+        self._subscriptions = []
+        self._timer = None
+        try:
+            for spec in specs:
+                connection = self._writer.add_connection(
+                    spec.name, spec.type_name, typestore=store,
+                    offered_qos_profiles=[qos_to_rosbags(spec.qos)])
+                stamped = starts_with_time(store, spec.type_name)
+                self._subscriptions.append(node.create_subscription(
+                    classes[spec.name], spec.name, self._callback(spec.name, connection, stamped),
+                    spec.qos, raw=True))
+            self._flushable = all(hasattr(self._writer.storage, a) for a in ('close_chunk', 'chunk', 'bio'))
+            if flush_period is not None:
+                if not self._flushable:
+                    node.get_logger().warning('rosbags MCAP writer internals changed: no incremental flushing')
+                else:
+                    self._timer = node.create_timer(flush_period, self.flush,
+                                                    clock=Clock(clock_type=ClockType.STEADY_TIME))
+        except BaseException:
+            self._teardown()
+            with suppress(Exception):
+                self._writer.abort()
+            raise
+
+    def _callback(self, topic: str, connection, stamped: bool):
+        def on_message(data: bytes) -> None:
+            with self._lock:
+                if self._closed:
+                    return
+                if stamped and len(data) >= 12:
+                    timestamp = stamp_ns(data)
+                    self._latest_ns = max(self._latest_ns, timestamp)
+                else:
+                    timestamp = self._latest_ns
+                self._writer.write(connection, timestamp, data)
+                self._counts[topic] += 1
+                self._dirty = True
+        return on_message
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages recorded per topic so far (final after close)."""
+        with self._lock:
+            return dict(self._counts)
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def flush(self) -> None:
+        """Write the pending chunk to the file and flush it, so a killed process leaves it readable."""
+        with self._lock:
+            if self._closed or not self._dirty or not self._flushable:
+                return
+            storage = self._writer.storage
+            if storage.chunk.msgs:
+                storage.close_chunk()
+            storage.bio.flush()
+            self._dirty = False
+
+    def _teardown(self) -> None:
+        for subscription in self._subscriptions:
+            with suppress(Exception):
+                self._node.destroy_subscription(subscription)
+        self._subscriptions = []
+        if self._timer is not None:
+            with suppress(Exception):
+                self._node.destroy_timer(self._timer)
+            self._timer = None
+
+    def close(self) -> None:
+        """Stop recording and finish the bag (MCAP summary and metadata.yaml). Idempotent."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+        self._teardown()
+        with self._lock:
+            self._writer.close()
+
+    def __enter__(self) -> BagRecorder:
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        self.close()
+        return False
+
+    def __repr__(self) -> str:
+        return f'BagRecorder({str(self.path)!r}, topics={list(self._counts)}, closed={self._closed})'
+
+
+__all__ = ['BagRecorder', 'TopicSpec', 'message_class', 'qos_to_rosbags', 'stamp_ns', 'starts_with_time']
