@@ -1,0 +1,79 @@
+"""The doll node: announces the schedule once (latched) and the light at every change.
+
+It follows simulation time: every /clock message is looked up in the schedule, and a
+new Light goes out on /doll/light when the phase or colour changes. The light's stamp is
+the schedule time at which it took effect, so the recorded bag shows which light held
+at every step.
+"""
+import math
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from rlgl_msgs.msg import Light
+from rlgl_msgs.msg import Schedule as ScheduleMsg
+
+from rlgl_doll.qos import latched
+from rlgl_doll.schedule import Schedule
+
+PAPER = Schedule.paper()
+
+
+def stamp_of(seconds: float):
+    """builtin_interfaces/Time of a simulation time in seconds."""
+    return rclpy.time.Time(nanoseconds=round(seconds * 1e9)).to_msg()
+
+
+def light_message(schedule: Schedule, t: float) -> Light:
+    phase = schedule.phase_at(t)
+    light = Light(state=Light.GREEN if phase.green else Light.RED, phase=phase.k,
+                  phase_start=phase.start, next_change=phase.next_change)
+    light.header.stamp = stamp_of(phase.start)
+    return light
+
+
+def schedule_message(schedule: Schedule) -> ScheduleMsg:
+    return ScheduleMsg(green_times=list(schedule.green), red_times=list(schedule.red))
+
+
+def schedule_from_message(msg: ScheduleMsg) -> Schedule:
+    return Schedule(green=tuple(msg.green_times), red=tuple(msg.red_times))
+
+
+class DollNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('doll', **kwargs)
+        green = self.declare_parameter('green_times', list(PAPER.green)).value
+        red = self.declare_parameter('red_times', list(PAPER.red)).value
+        self.schedule = Schedule(green=tuple(green), red=tuple(red))
+        self._light_pub = self.create_publisher(Light, '/doll/light', latched())
+        schedule_pub = self.create_publisher(ScheduleMsg, '/doll/schedule', latched())
+        schedule_pub.publish(schedule_message(self.schedule))
+        self._last = None
+        # Reliable, so that no phase change can be skipped by a lost clock tick.
+        self.create_subscription(Clock, '/clock', self._on_clock,
+                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+
+    def _on_clock(self, msg: Clock) -> None:
+        t = msg.clock.sec + msg.clock.nanosec * 1e-9
+        light = light_message(self.schedule, t)
+        key = (light.phase, light.state)
+        if key != self._last:
+            self._last = key
+            self._light_pub.publish(light)
+            colour = 'GREEN' if light.state == Light.GREEN else 'RED'
+            until = 'forever' if math.isinf(light.next_change) else f'until {light.next_change:g} s'
+            self.get_logger().debug(f't = {t:.3f} s: {colour} light, phase {light.phase}, {until}')
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = DollNode()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()

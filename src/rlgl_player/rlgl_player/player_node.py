@@ -1,0 +1,122 @@
+"""The player node: one robot's controller as a ROS 2 node, in its own namespace.
+
+Run as ``/player_NN/player``: it hears the schedule and the light (both latched), the
+world's state of every robot, and its own parameters (the fields of PlayerParams, as
+ROS parameters); for each world step it publishes its command on ``cmd`` (so
+``/player_NN/cmd``). It acts on step k only once it holds the doll's light for t_k, so
+the light every command records is the one the doll published for that time.
+"""
+from dataclasses import fields
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Vector3
+from rclpy.node import Node
+from rlgl_msgs.msg import Command, Light, RobotState, WorldState
+from rlgl_msgs.msg import Schedule as ScheduleMsg
+
+from rlgl_doll.doll_node import schedule_from_message
+from rlgl_doll.qos import latched, reliable
+from rlgl_player.controller import Neighbours, Player, PlayerParams
+
+PARAMETER_NAMES = [f.name for f in fields(PlayerParams)]
+REQUIRED = ('robot_id', 'accel_limit', 'speed_limit', 'eta')
+
+
+def namespace_of(robot_id: int) -> str:
+    return f'/player_{robot_id:02d}'
+
+
+def neighbours_from(state: WorldState, own_id: int):
+    """(own RobotState, Neighbours of everyone else): eliminated robots are obstacles."""
+    others = [r for r in state.robots if r.id != own_id]
+    own = next((r for r in state.robots if r.id == own_id), None)
+    neighbours = Neighbours(
+        ids=np.array([r.id for r in others], dtype=int),
+        positions=np.array([(r.position.x, r.position.y) for r in others], dtype=float).reshape(-1, 2),
+        velocities=np.array([(r.velocity.x, r.velocity.y) for r in others], dtype=float).reshape(-1, 2),
+        accel_limits=np.array([r.accel_limit for r in others], dtype=float),
+        obstacle=np.array([r.status == RobotState.ELIMINATED for r in others], dtype=bool))
+    return own, neighbours
+
+
+def command_message(robot_id: int, state: WorldState, light: Light, result) -> Command:
+    """The Command for one ControlResult of the core, with its diagnostics."""
+    cmd = Command(id=robot_id, step=state.step, light=light.state, phase=light.phase,
+                  u=Vector3(x=float(result.u[0]), y=float(result.u[1])),
+                  u_nominal=Vector3(x=float(result.u_nominal[0]), y=float(result.u_nominal[1])),
+                  mode=int(result.mode), qp_status=int(result.qp.status),
+                  qp_iterations=int(result.qp.iterations), solve_time=float(result.qp.solve_time),
+                  h1_x=float(result.h1[0]), h1_y=float(result.h1[1]),
+                  h3_x=float(result.h3[0]), h3_y=float(result.h3[1]),
+                  h2_min=float(result.h2_min), h4_min=float(result.h4_min),
+                  pair_ids=[int(i) for i in result.pair_ids], pair_h=[float(h) for h in result.pair_h],
+                  pair_is_obstacle=[bool(o) for o in result.pair_obstacle])
+    cmd.header.stamp = state.header.stamp
+    return cmd
+
+
+class PlayerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('player', **kwargs)
+        defaults = {f.name: f.default for f in fields(PlayerParams) if f.name not in REQUIRED}
+        for name in REQUIRED:
+            self.declare_parameter(name, rclpy.Parameter.Type.INTEGER if name == 'robot_id'
+                                   else rclpy.Parameter.Type.DOUBLE)
+        for name, value in defaults.items():
+            self.declare_parameter(name, value)
+        missing = [n for n in REQUIRED if not self.has_parameter(n) or self.get_parameter(n).value is None]
+        if missing:
+            raise ValueError(f'{self.get_fully_qualified_name()}: parameter(s) {missing} must be set')
+        self.params = PlayerParams(**{n: self.get_parameter(n).value for n in PARAMETER_NAMES})
+        self.robot_id = self.params.robot_id
+        self.controller = None
+        self._lights = {}  # (phase k, Light.state) -> Light, every light heard
+        self._pending = None  # the latest WorldState not yet answered
+        self._cmd_pub = self.create_publisher(Command, 'cmd', reliable())
+        self.create_subscription(ScheduleMsg, '/doll/schedule', self._on_schedule, latched())
+        self.create_subscription(Light, '/doll/light', self._on_light, latched(depth=10))
+        self.create_subscription(WorldState, '/world/state', self._on_state, reliable())
+
+    def _on_schedule(self, msg: ScheduleMsg) -> None:
+        if self.controller is None:
+            self.controller = Player(self.params, schedule_from_message(msg))
+            self._try_act()
+
+    def _on_light(self, msg: Light) -> None:
+        self._lights[(msg.phase, msg.state)] = msg
+        self._try_act()
+
+    def _on_state(self, msg: WorldState) -> None:
+        self._pending = msg
+        self._try_act()
+
+    def _try_act(self) -> None:
+        state = self._pending
+        if state is None or self.controller is None:
+            return
+        own, neighbours = neighbours_from(state, self.robot_id)
+        if own is None or own.status == RobotState.ELIMINATED:
+            self._pending = None
+            return
+        phase = self.controller.schedule.phase_at(state.time)
+        light = self._lights.get((phase.k, Light.GREEN if phase.green else Light.RED))
+        if light is None:
+            return  # the doll has not announced this light yet: wait for it
+        self._pending = None
+        result = self.controller.act(state.time, (own.position.x, own.position.y),
+                                     (own.velocity.x, own.velocity.y),
+                                     own.status == RobotState.FINISHED, neighbours)
+        self._cmd_pub.publish(command_message(self.robot_id, state, light, result))
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = PlayerNode()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()

@@ -1,0 +1,160 @@
+"""The world node: ground truth, simulation time, the referee, in lock-step with the players.
+
+One step k: publish /clock = t_k and /world/state for step k; wait until every robot not
+eliminated has sent its command for step k on /player_NN/cmd (or the wall-clock
+`step_timeout` passes: the missing robots get the core's fault policy, maximum braking,
+and a FAULT verdict); integrate with the true kappa_i (which no player ever sees), run
+the referee, publish the verdicts; go to step k+1. Nothing runs on timers in simulation
+time, so a game is deterministic and runs as fast as the machine allows, unless
+`realtime_factor` paces it against the wall clock.
+"""
+import time
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Point, Vector3
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from rlgl_msgs.msg import Command, RobotState, Verdict, WorldState
+from std_msgs.msg import String
+
+from rlgl_doll.doll_node import stamp_of
+from rlgl_doll.qos import latched, reliable
+from rlgl_player.player_node import namespace_of
+from rlgl_world.engine import World
+from rlgl_world.referee import ELIMINATED
+from rlgl_world.scenario import Scenario
+from rlgl_world.stats import H_FIELDS, GameStats
+
+VERDICT_DEPTH = 1000  # every verdict of a game stays available to late subscribers
+
+
+class WorldNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('world', **kwargs)
+        scenario_file = self.declare_parameter('scenario_file', '').value
+        self.step_timeout = self.declare_parameter('step_timeout', 10.0).value
+        self.realtime_factor = self.declare_parameter('realtime_factor', 0.0).value
+        self.autostart = self.declare_parameter('autostart', True).value
+        if self.step_timeout <= 0:
+            raise ValueError(f'world: step_timeout = {self.step_timeout!r} must be > 0 s')
+        if self.realtime_factor < 0:
+            raise ValueError(f'world: realtime_factor = {self.realtime_factor!r} must be >= 0 (0: no pacing)')
+        self.scenario = Scenario.from_yaml(scenario_file) if scenario_file else Scenario()
+        self.world = World(self.scenario)
+        self.stats = GameStats()
+        self.started = self.done = False
+        self.on_step = None  # optional callback(world) after every step, for progress display
+
+        self._clock_pub = self.create_publisher(Clock, '/clock', reliable())
+        self._state_pub = self.create_publisher(WorldState, '/world/state', reliable())
+        self._verdict_pub = self.create_publisher(Verdict, '/world/verdicts', latched(VERDICT_DEPTH))
+        self._scenario_pub = self.create_publisher(String, '/world/scenario', latched())
+        self._cmd_subs = [self.create_subscription(Command, f'{namespace_of(int(rid))}/cmd', self._on_command,
+                                                   reliable()) for rid in self.world.ids]
+        self._index = {int(rid): i for i, rid in enumerate(self.world.ids)}
+        self._static = [(float(self.world.accel_limits[i]), float(spec.speed_limit), self.scenario.radius)
+                        for i, spec in enumerate(self.scenario.robots())]
+        self._u = np.zeros((self.world.n, 2))
+        self._commands = {}
+        self._waiting = set()
+        self._deadline = None
+        self._release_at = None  # wall time at which the next step may be published (pacing)
+        self._wall_start = None
+        self.create_timer(0.005, self._tick, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+
+    # -- readiness -------------------------------------------------------------------
+    def players_connected(self) -> bool:
+        """Every player's command topic has a publisher, and every player hears the state."""
+        return (all(sub.get_publisher_count() > 0 for sub in self._cmd_subs)
+                and self._state_pub.get_subscription_count() >= self.world.n)
+
+    def start(self) -> None:
+        if self.started:
+            return
+        self.started = True
+        self._scenario_pub.publish(String(data=self.scenario.to_yaml()))
+        self._wall_start = time.monotonic()
+        self._publish_step()
+
+    # -- the lock-step ---------------------------------------------------------------
+    def _publish_step(self) -> None:
+        w = self.world
+        stamp = stamp_of(w.t)
+        self._clock_pub.publish(Clock(clock=stamp))
+        state = WorldState(step=w.step_index, time=w.t)
+        state.header.stamp = stamp
+        for i, rid in enumerate(w.ids):
+            accel_limit, speed_limit, radius = self._static[i]
+            state.robots.append(RobotState(
+                id=int(rid), status=int(w.status[i]), accel_limit=accel_limit, speed_limit=speed_limit,
+                radius=radius, position=Point(x=float(w.positions[i, 0]), y=float(w.positions[i, 1])),
+                velocity=Vector3(x=float(w.velocities[i, 0]), y=float(w.velocities[i, 1]))))
+        self._state_pub.publish(state)
+        if self.done:
+            return
+        self._u[:] = 0.0
+        self._commands.clear()
+        self._waiting = {int(rid) for rid, s in zip(w.ids, w.status) if s != ELIMINATED}
+        self._deadline = time.monotonic() + self.step_timeout
+
+    def _on_command(self, msg: Command) -> None:
+        if self.done or msg.step != self.world.step_index or msg.id not in self._waiting:
+            return  # an answer to a step already closed (late after a fault), or to the final state
+        self._waiting.discard(msg.id)
+        self._u[self._index[msg.id]] = (msg.u.x, msg.u.y)
+        self._commands[msg.id] = msg
+        if not self._waiting:
+            self._advance(faulted=())
+
+    def _advance(self, faulted) -> None:
+        w = self.world
+        for msg in self._commands.values():
+            self.stats.add_command(msg.id, w.t, msg.qp_status, msg.solve_time,
+                                   {name: getattr(msg, name) for name in H_FIELDS})
+        verdicts = w.step(self._u, faulted=set(faulted))
+        for v in verdicts:
+            out = Verdict(id=v.robot_id, kind=v.kind, step=v.step, speed=v.speed, reason=v.reason)
+            out.header.stamp = stamp_of(v.t)
+            self._verdict_pub.publish(out)
+            self.stats.add_verdict(v.robot_id, v.kind, v.t)
+            if v.kind != Verdict.FINISHED:
+                self.get_logger().info(f'robot {v.robot_id}: {v.reason} (t = {v.t:.2f} s)')
+        self._waiting = set()
+        self.done = w.game_over()
+        if self.on_step is not None:
+            self.on_step(w)
+        if self.realtime_factor > 0 and not self.done:
+            self._release_at = self._wall_start + w.t / self.realtime_factor
+        else:
+            self._publish_step()
+
+    def _tick(self) -> None:
+        now = time.monotonic()
+        if not self.started:
+            if self.autostart and self.players_connected():
+                self.start()
+        elif self._release_at is not None and now >= self._release_at:
+            self._release_at = None
+            self._publish_step()
+        elif self._waiting and now > self._deadline:
+            self.get_logger().warning(f'step {self.world.step_index}: no command in {self.step_timeout} s '
+                                      f'from robot(s) {sorted(self._waiting)}')
+            self._advance(faulted=self._waiting)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = WorldNode()
+    try:
+        while rclpy.ok() and not node.done:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        for line in node.stats.lines():
+            node.get_logger().info(line)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
