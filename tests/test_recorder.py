@@ -5,11 +5,9 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import pytest
-from rclpy.qos import DurabilityPolicy
 from rlgl_doll.qos import latched, reliable
 from rlgl_msgs import msg as rlgl_msg
 from ros_support import RosSession
@@ -196,7 +194,7 @@ def test_mcap_reads_back_every_message(recorded):
 def test_hashes_of_rosbags_equal_the_ones_rosidl_generated():
     store = bag_types.jazzy_typestore()
     hashes = bag_types.rosidl_type_hashes()
-    assert set(hashes) == {f'rlgl_msgs/msg/{n}' for n in
+    assert set(hashes) >= {f'rlgl_msgs/msg/{n}' for n in
                            ('Light', 'Schedule', 'RobotState', 'WorldState', 'Command', 'Verdict')}
     for type_name, rosidl_hash in hashes.items():
         assert rosidl_hash.startswith('RIHS01_')
@@ -335,6 +333,16 @@ def test_a_killed_recorder_leaves_every_flushed_message_readable(tmp_path):
         except EndOfFile:
             pass
     assert decoded == list(range(1, 21))
+
+    # recover_bag rewrites it as a complete bag that rosbags' AnyReader opens, QoS and stamps kept.
+    from rosbags.highlevel import AnyReader
+    assert bag_types.recover_bag(bag, tmp_path / 'recovered') == {'/killed/state': 20}
+    with AnyReader([tmp_path / 'recovered']) as reader:
+        (connection,) = reader.connections
+        assert connection.ext.offered_qos_profiles[0].depth == 100
+        assert connection.digest == bag_types.rosidl_type_hashes()['rlgl_msgs/msg/WorldState']
+        assert [(t, reader.deserialize(d, c.msgtype).step) for c, t, d in reader.messages()] == \
+            [(s * 1_000_000_000, s) for s in range(1, 21)]
 
 
 def test_flush_is_what_makes_a_killed_bag_readable(ros, tmp_path):

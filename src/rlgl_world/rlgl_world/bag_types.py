@@ -10,7 +10,8 @@ Two ways to get a typestore that knows the rlgl_msgs types:
   It works for bags whose writer was killed too (no metadata.yaml, no MCAP footer).
 
 `iter_raw_messages(path)` reads the messages of a complete bag or of a killed one (up to
-the last complete chunk that reached the disk).
+the last complete chunk that reached the disk); `recover_bag(killed, out_dir)` rewrites a
+killed one as a complete bag that every reader opens.
 """
 from __future__ import annotations
 
@@ -160,3 +161,37 @@ def iter_raw_messages(bag: Path | str) -> Iterator[RawMessage]:
             elif isinstance(record, Message):
                 topic, msgtype = channels[record.channel_id]
                 yield RawMessage(topic, msgtype, record.log_time, record.data)
+
+
+def recover_bag(killed: Path | str, out_dir: Path | str) -> dict[str, int]:
+    """Rewrite what a killed recorder left (no metadata.yaml, no footer) as a complete bag in out_dir.
+
+    The copy is a normal rosbag2 v9 MCAP bag (same topics, types, definitions, offered QoS,
+    timestamps and raw bytes) that rosbags' Reader/AnyReader, mcap's make_reader and
+    `ros2 bag` all open. Returns the message count per topic. out_dir must not exist.
+    """
+    from mcap.records import Channel, Message, Schema
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2.metadata import parse_qos
+
+    counts: dict[str, int] = {}
+    with Writer(Path(out_dir), version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        for path in _mcap_files(Path(killed)):
+            schemas: dict[int, Schema] = {}
+            connections: dict[int, object] = {}
+            for record in _mcap_records(path):
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    schema = schemas[record.schema_id]
+                    store = typestore_from_definitions({schema.name: schema.data.decode('utf-8')})
+                    connections[record.id] = writer.add_connection(
+                        record.topic, schema.name, msgdef=schema.data.decode('utf-8'),
+                        rihs01=store.hash_rihs01(schema.name),
+                        offered_qos_profiles=parse_qos(record.metadata.get('offered_qos_profiles', '')))
+                    counts.setdefault(record.topic, 0)
+                elif isinstance(record, Message):
+                    connection = connections[record.channel_id]
+                    writer.write(connection, record.log_time, record.data)
+                    counts[connection.topic] += 1
+    return counts
