@@ -51,8 +51,11 @@ OSQP settings (see ``DEFAULT_SETTINGS``)
   exactly.  eps 1e-7 without polishing often hits max_iter on these problems (measured).
 - ``max_iter = 4000`` (OSQP default) as a cap; ``check_termination = 10`` (cheap problem,
   stop early).
-- ``adaptive_rho = 1`` with a FIXED ``adaptive_rho_interval = 25`` iterations: interval 0
-  would adapt on measured setup time, which breaks bit-for-bit determinism.  No
+- ``adaptive_rho = 1`` with a FIXED ``adaptive_rho_interval = 10`` iterations: interval 0
+  would adapt on measured setup time, which breaks bit-for-bit determinism.  10 rather
+  than OSQP's 50: on 1500 random instances (tests/test_core_qp.py) 25 and 50 left one
+  feasible, nearly degenerate problem at max_iter; 10 solved all of them, with the
+  same accuracy (worst |u - u_exact| 1.2e-6).  No
   ``time_limit`` (left at OSQP's default 1e10 s, never reached) for the same reason.
 - ``warm_starting = True``; before each stage the solver is explicitly warm-started from
   the previous step's accepted ``(x, y)``, so an infeasible stage's diverging iterate
@@ -110,7 +113,7 @@ DEFAULT_SETTINGS = dict(
     max_iter=4000,
     check_termination=10,
     adaptive_rho=1,
-    adaptive_rho_interval=25,
+    adaptive_rho_interval=10,
     warm_starting=True,
     scaling=0,
     verbose=False,
