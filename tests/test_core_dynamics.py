@@ -1,0 +1,60 @@
+"""ZOH integrator (rlgl_world.dynamics.zoh_step) against a tight numerical integration."""
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from scipy.integrate import solve_ivp
+
+from rlgl_world.dynamics import zoh_step
+
+KL, KU = 0.0141, 0.2368
+
+
+def ivp(p, v, u, kappa, dt):
+    def f(_t, y):
+        return np.concatenate([y[2:], u - kappa * y[2:]])
+    sol = solve_ivp(f, (0.0, dt), np.concatenate([p, v]), method="DOP853",
+                    rtol=1e-12, atol=1e-14)
+    return sol.y[:2, -1], sol.y[2:, -1]
+
+
+@settings(max_examples=60, deadline=None)
+@given(p=st.tuples(st.floats(0, 5), st.floats(0, 35)),
+       v=st.tuples(st.floats(-2, 2), st.floats(-2, 2)),
+       u=st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5)),
+       kappa=st.one_of(st.floats(KL, KU), st.floats(0.0, 1e-6), st.just(0.0), st.floats(1.0, 50.0)),
+       dt=st.sampled_from([1e-3, 0.01, 0.1, 1.0, 5.0]))
+def test_zoh_matches_solve_ivp(p, v, u, kappa, dt):
+    p, v, u = np.array(p), np.array(v), np.array(u)
+    pe, ve = ivp(p, v, u, kappa, dt)
+    pz, vz = zoh_step(p[None], v[None], u[None], np.array([kappa]), dt)
+    np.testing.assert_allclose(vz[0], ve, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(pz[0], pe, rtol=1e-10, atol=1e-12)
+    # the displacement itself (small against p) must be right too
+    np.testing.assert_allclose(pz[0] - p, pe - p, rtol=1e-9, atol=1e-13)
+
+
+def test_zoh_vectorised_and_not_euler():
+    rng = np.random.default_rng(3)
+    N = 7
+    p = rng.uniform(0, 5, (N, 2))
+    v = rng.uniform(-2, 2, (N, 2))
+    u = rng.uniform(-0.5, 0.5, (N, 2))
+    k = rng.uniform(KL, KU, N)
+    pz, vz = zoh_step(p, v, u, k, 0.5)
+    for i in range(N):
+        pe, ve = ivp(p[i], v[i], u[i], k[i], 0.5)
+        np.testing.assert_allclose(pz[i], pe, rtol=1e-10)
+        np.testing.assert_allclose(vz[i], ve, rtol=1e-10)
+    # a big step is not Euler: Euler's velocity error here is O(kappa dt^2)
+    ve_euler = v + 0.5 * (u - k[:, None] * v)
+    assert np.abs(ve_euler - vz).max() > 1e-4
+
+
+def test_zoh_small_kappa_dt_continuity():
+    # both sides of the series switch (kappa dt = 1e-2) agree with the ivp to 1e-12 relative
+    p, v, u = np.zeros((1, 2)), np.array([[1.0, -0.7]]), np.array([[0.3, 0.2]])
+    for kappa in (0.9999e-2, 1.0001e-2, 1e-8):
+        pz, vz = zoh_step(p, v, u, np.array([kappa]), 1.0)
+        pe, ve = ivp(p[0], v[0], u[0], kappa, 1.0)
+        np.testing.assert_allclose(pz[0], pe, rtol=1e-12)
+        np.testing.assert_allclose(vz[0], ve, rtol=1e-12)

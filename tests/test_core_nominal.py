@@ -1,0 +1,93 @@
+"""Braking time, stop rule, nominal controller and the player's brake latch."""
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from scipy.integrate import solve_ivp
+
+from rlgl_doll.schedule import Schedule
+from rlgl_player.controller import Player, PlayerParams
+from rlgl_player.nominal import (BRAKE, GO, STOP_FINISHED, brake_start_reached,
+                                 estimated_braking_time, nominal_control)
+
+KL, KU = 0.0141, 0.2368
+
+
+def simulated_stop_time(v0, U, kappa):
+    """Time for v' = -U sign(v0) - kappa v to reach 0 from v0 (one axis), by solve_ivp
+    with an event -- the true braking time, not the paper's formula."""
+    if v0 == 0:
+        return 0.0
+    s = math.copysign(1.0, v0)
+    ev = lambda t, y: y[0]
+    ev.terminal = True
+    sol = solve_ivp(lambda t, y: [-U * s - kappa * y[0]], (0, 1e3), [v0], events=ev,
+                    rtol=1e-11, atol=1e-13)
+    return float(sol.t_events[0][0])
+
+
+@settings(max_examples=120, deadline=None)
+@given(vx=st.floats(-2, 2), vy=st.floats(-2, 2), U=st.floats(0.2, 0.5), kappa=st.floats(KL, KU))
+def test_estimated_braking_time_upper_bounds_true_stop(vx, vy, U, kappa):
+    t_hat = estimated_braking_time((vx, vy), U, KL)
+    t_true = max(simulated_stop_time(vx, U, kappa), simulated_stop_time(vy, U, kappa))
+    assert t_hat >= t_true - 1e-9
+    # and it is exact when kappa = kappa_low
+    t_low = max(simulated_stop_time(vx, U, KL), simulated_stop_time(vy, U, KL))
+    assert t_hat == pytest.approx(t_low, rel=1e-7, abs=1e-9)
+
+
+def test_braking_time_paper_formula_and_symmetry():
+    U, v = 0.3, 1.7
+    paper = (1 / KL) * math.log((U / KL + v) / (U / KL))
+    assert estimated_braking_time((0.0, v), U, KL) == pytest.approx(paper, rel=1e-13)
+    assert estimated_braking_time((-v, 0.2), U, KL) == pytest.approx(paper, rel=1e-13)
+    assert estimated_braking_time((0.0, v), U, 0.0) == pytest.approx(v / U)
+
+
+def test_stop_rule():
+    assert not brake_start_reached(5.0, 7.0, 1.2, 1.6)      # 2.0 > 1.92
+    assert brake_start_reached(5.1, 7.0, 1.2, 1.6)          # 1.9 <= 1.92
+    assert not brake_start_reached(70.0, math.inf, 1.5, 100.0)
+
+
+def test_nominal_modes():
+    U = 0.4
+    np.testing.assert_allclose(nominal_control(GO, (0.3, 1.0), U, 1.0), [-0.3, U])
+    np.testing.assert_allclose(nominal_control(BRAKE, (0.3, -1.0), U, 1.0, "sign"), [-U, U])
+    np.testing.assert_allclose(nominal_control(BRAKE, (0.0, 0.0), U, 1.0, "sign"), [0, 0])
+    u = nominal_control(BRAKE, (0.003, 1.0), U, 1.0, "tanh", 100.0)
+    np.testing.assert_allclose(u, [-U * math.tanh(0.3), -U * math.tanh(100.0)])
+    np.testing.assert_allclose(nominal_control(STOP_FINISHED, (0.3, 1.0), U, 1.0, "sign"), [-U, -U])
+    with pytest.raises(ValueError, match="brake_law"):
+        nominal_control(BRAKE, (1, 1), U, 1.0, "bang")
+
+
+def test_player_brake_latch_first_time_until_next_green():
+    sch = Schedule.paper()
+    P = Player(PlayerParams(robot_id=1, accel_limit=0.3, speed_limit=2.0, eta=1.2, n_robots=1), sch)
+    v_fast = np.array([0.0, 1.5])
+    t_hat = estimated_braking_time(v_fast, 0.3, KL)
+    t_s = 7.0 - 1.2 * t_hat
+    assert P.act(0.5, (2.5, 5.0), v_fast, False).mode == GO
+    assert P.act(t_s - 0.01, (2.5, 5.0), v_fast, False).mode == GO
+    assert P.act(t_s + 0.01, (2.5, 5.0), v_fast, False).mode == BRAKE
+    # once latched: brake even at rest inside the same green (the rule no longer holds)
+    r = P.act(t_s + 0.5, (2.5, 5.0), (0.0, 0.0), False)
+    assert r.mode == BRAKE and r.phase_k == 1 and r.green
+    assert P.act(7.0, (2.5, 5.0), (0.0, 0.0), False).mode == BRAKE       # red
+    assert P.act(7.99, (2.5, 5.0), (0.0, 0.0), False).mode == BRAKE
+    r = P.act(8.0, (2.5, 5.0), (0.0, 0.0), False)                        # next green
+    assert r.mode == GO and r.phase_k == 2
+    assert P.act(70.0, (2.5, 5.0), (0.0, 2.0), False).mode == GO        # last phase
+    assert P.act(70.0, (2.5, 26.0), (0.0, 2.0), True).mode == STOP_FINISHED
+
+
+def test_player_params_validation():
+    with pytest.raises(ValueError, match="eta"):
+        PlayerParams(robot_id=1, accel_limit=0.3, speed_limit=2.0, eta=0.9)
+    with pytest.raises(ValueError, match="kappa_low"):
+        PlayerParams(robot_id=1, accel_limit=0.3, speed_limit=2.0, eta=1.0, kappa_low=0.3)
+    with pytest.raises(ValueError, match="accel_limit"):
+        PlayerParams(robot_id=1, accel_limit=0.0, speed_limit=2.0, eta=1.0)
