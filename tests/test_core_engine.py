@@ -1,0 +1,95 @@
+import numpy as np
+import pytest
+
+from rlgl_player.qp import SOLVED
+from rlgl_world.engine import World, main, run_game
+from rlgl_world.referee import ELIMINATED, FINISHED, VERDICT_ELIMINATED, VERDICT_FAULT
+from rlgl_world.scenario import Scenario
+
+SHORT = dict(n_robots=6, duration=20.0)
+
+
+@pytest.fixture(scope="module")
+def short_game():
+    return run_game(Scenario(**SHORT))
+
+
+def test_short_game_deterministic(short_game):
+    again = run_game(Scenario(**SHORT))
+    for name in ("positions", "velocities", "status", "u", "u_nominal", "mode", "qp_status",
+                 "iterations", "h"):
+        a, b = getattr(short_game, name), getattr(again, name)
+        assert a.tobytes() == b.tobytes(), name
+    assert [(v.robot_id, v.kind, v.step) for v in short_game.verdicts] == \
+           [(v.robot_id, v.kind, v.step) for v in again.verdicts]
+
+
+def test_short_game_hard_constraints_when_solved(short_game):
+    g = short_game
+    solved = g.qp_status == SOLVED
+    assert solved.sum() > 0.9 * (g.qp_status >= 0).sum()
+    assert np.nanmax(np.where(solved, g.max_violation, np.nan)) <= 1e-5
+    assert np.all(np.abs(g.u) <= np.array([r.accel_limit for r in g.scenario.robots()])[None, :, None])
+    if np.all(g.qp_status[g.qp_status >= 0] == SOLVED):
+        # every QP solved: the certificates held on every sample (sampled-data slack 1e-3)
+        assert np.nanmin(g.h) >= -1e-3
+    # robots moved forward, and nobody was moving at a red sample without being eliminated
+    assert np.all(g.positions[-1, :, 1] > g.positions[0, :, 1] + 1.0)
+    for s in np.flatnonzero(~np.array([g.scenario.schedule.phase_at(t).green for t in g.t])):
+        fast = np.linalg.norm(g.velocities[s], axis=1) > g.scenario.speed_tol
+        assert np.all(g.status[s][fast] != 0)
+
+
+def test_world_integrates_freezes_and_faults():
+    sc = Scenario(n_robots=2, start_positions=[[1.0, 1.0], [3.0, 1.0]], duration=10.0)
+    w = World(sc)
+    U = w.accel_limits
+    for _ in range(100):
+        w.step(np.array([[0.0, U[0]], [0.0, U[1]]]))
+    assert w.t == pytest.approx(1.0) and np.all(w.velocities[:, 1] > 0)
+    # commands outside the box are clipped to +-U_i by the world
+    w2, w3 = World(sc), World(sc)
+    w2.step(np.array([[5.0, -5.0], [5.0, 5.0]]))
+    w3.step(np.array([[U[0], -U[0]], [U[1], U[1]]]))
+    np.testing.assert_array_equal(w2.velocities, w3.velocities)
+    v = w.step(np.zeros((2, 2)), faulted={2})
+    assert [(x.robot_id, x.kind) for x in v] == [(2, VERDICT_FAULT)]
+    # robot 2 got maximum braking -U sign(v): it slowed more than robot 1
+    assert w.velocities[1, 1] < w.velocities[0, 1]
+    while w.t < 7.0 - 1e-9:
+        w.step(np.array([[0.0, U[0]], [0.0, 0.0]]))
+    assert w.status[0] == ELIMINATED and np.all(w.velocities[0] == 0)
+    p0 = w.positions[0].copy()
+    w.step(np.ones((2, 2)))
+    np.testing.assert_array_equal(w.positions[0], p0)   # frozen obstacle
+
+
+def test_eliminated_robot_is_an_obstacle_for_others(monkeypatch):
+    """Wiring: once the referee eliminates robot 2, it stops acting, is frozen, and robot
+    1 sees it as an obstacle (h4 appears, h2 disappears)."""
+    from rlgl_world import referee as R
+    orig = R.Referee.judge
+
+    def judge(self, step, t, ids, positions, velocities, status):
+        out = orig(self, step, t, ids, positions, velocities, status)
+        if step == 300:
+            status[1] = ELIMINATED
+            out.append(R.Verdict(2, VERDICT_ELIMINATED, t, step, 0.0, "test"))
+        return out
+
+    monkeypatch.setattr(R.Referee, "judge", judge)
+    sc = Scenario(n_robots=2, start_positions=[[2.5, 1.0], [2.9, 2.0]], duration=6.0)
+    g = run_game(sc)
+    assert np.isfinite(g.h[299, 0, 2]) and np.isnan(g.h[299, 0, 5])
+    assert np.isnan(g.h[300, 0, 2]) and np.isfinite(g.h[300, 0, 5])
+    assert np.all(g.qp_status[300:, 1] == -1) and np.all(g.qp_status[300:, 0] >= 0)
+    assert np.all(g.positions[300:, 1] == g.positions[300, 1])
+    assert np.all(g.velocities[300:, 1] == 0)
+
+
+def test_main_prints_summary(capsys):
+    assert main(["--robots", "3", "--duration", "8"]) == 0
+    out = capsys.readouterr().out
+    for word in ("eliminated", "finished", "h1x", "h4", "QPs", "steps/s"):
+        assert word in out
+    assert main(["--robots", "0"]) == 2

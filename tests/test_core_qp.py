@@ -1,0 +1,150 @@
+"""SafetyQP (OSQP) against an independent exact solver of the same 2-variable QP, the
+infeasibility stages, and determinism."""
+import itertools
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from rlgl_player.qp import INFEASIBLE, RELAXED, SOLVED, SafetyQP
+
+
+def exact_qp(un, G, h):
+    """min |u - un|^2 s.t. G u <= h by enumerating active sets of size 0, 1, 2 and
+    checking the KKT conditions (stationarity by construction, primal feasibility, dual
+    multipliers >= 0).  Returns u or None if no KKT point (infeasible)."""
+    m = len(h)
+    tol = 1e-9
+    for size in (0, 1, 2):
+        for S in itertools.combinations(range(m), size):
+            if size == 0:
+                u, lam = un, np.zeros(0)
+            else:
+                GS = G[list(S)]
+                M = GS @ GS.T
+                if abs(np.linalg.det(M)) < 1e-12 * max(1.0, np.abs(M).max() ** size):
+                    continue
+                lam = 2.0 * np.linalg.solve(M, GS @ un - h[list(S)])
+                u = un - GS.T @ lam / 2.0
+            if np.all(lam >= -tol) and np.all(G @ u <= h + tol * (1 + np.abs(h))):
+                return u
+    return None
+
+
+def feasibility_margin(G, h):
+    """max t s.t. G_n u <= h_n - t over u (rows normalised): how robustly feasible."""
+    n = np.linalg.norm(G, axis=1)
+    Gn, hn = G / n[:, None], h / n
+    res = linprog([0, 0, -1], A_ub=np.hstack([Gn, np.ones((len(hn), 1))]), b_ub=hn,
+                  bounds=[(None, None)] * 3, method="highs")
+    return -res.fun if res.status == 0 else -np.inf
+
+
+def random_instance(rng, U, k):
+    c = rng.uniform(-U, U, 2)
+    scale = 10 ** rng.uniform(-1, 1.5, k)
+    a = rng.normal(size=(k, 2)) * scale[:, None]
+    b = a @ c + rng.normal(0, 0.15, k) * np.linalg.norm(a, axis=1)
+    un = rng.uniform(-1.5 * U, 1.5 * U, 2)
+    return un, a, b
+
+
+@pytest.mark.parametrize("shortcut", [False, True])
+def test_osqp_matches_exact_solver_on_random_instances(shortcut):
+    rng = np.random.default_rng(2024)
+    n_feasible = n_infeasible = 0
+    worst = 0.0
+    for trial in range(1500):
+        if trial % 50 == 0:  # one persistent solver for 50 consecutive problems
+            U = rng.uniform(0.2, 0.5)
+            R = int(rng.integers(4, 12))
+            qp = SafetyQP(U, R, shortcut_nominal=shortcut)
+        k = int(rng.integers(1, R + 1))
+        un, a, b = random_instance(rng, U, k)
+        res = qp.solve(un, a, b)
+        G = np.vstack([a, np.eye(2), -np.eye(2)])
+        h = np.concatenate([b, [U] * 4])
+        u_ex = exact_qp(un, G, h)
+        assert np.all(np.abs(res.u) <= U)  # the box is always met exactly
+        if u_ex is not None:
+            n_feasible += 1
+            if res.status == SOLVED:
+                err = np.abs(res.u - u_ex).max()
+                worst = max(worst, err)
+                assert err < 1e-4, (trial, res, u_ex)
+            else:
+                # allowed only for an (almost) empty feasible set
+                assert feasibility_margin(G, h) < 1e-4, (trial, res)
+        else:
+            n_infeasible += 1
+            assert res.status in (RELAXED, INFEASIBLE), (trial, res)
+            assert res.max_violation > 0
+    assert n_feasible > 600 and n_infeasible > 200, (n_feasible, n_infeasible)
+    print(f"feasible {n_feasible}, infeasible {n_infeasible}, worst |u - u_exact| {worst:.2e}")
+
+
+def test_stage_two_relaxes_velocity_rows_only():
+    U = 0.4
+    qp = SafetyQP(U, 6)
+    # velocity rows contradict each other on u_x (u_x <= -0.2 and u_x >= 0.1); the
+    # playground row u_y <= -0.1 and the collision row u_y >= -0.1 are active against
+    # the nominal u_y = 0.4, so softening them would pay
+    A = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [-1.0, 0.0], [0.0, -1.0], [0.0, 0.0]])
+    b = np.array([0.3, -0.1, -0.2, -0.1, 0.1, np.inf])
+    r = qp.solve([0.0, 0.4], A, b)
+    assert r.status == RELAXED and r.applied == "velocity_relaxed" and r.stage == 2
+    viol = A[:5] @ r.u - b[:5]
+    assert viol[[0, 1, 4]].max() <= 1e-6            # hard rows held
+    assert r.slack[0] > 0.01                        # the velocity group took the slack
+
+
+def test_stage_three_minimises_collision_violation():
+    """Collision rows alone infeasible in the box: the soft stage's worst collision
+    violation must be (nearly) the least the box allows (an LP)."""
+    rng = np.random.default_rng(5)
+    for _ in range(30):
+        U = rng.uniform(0.2, 0.5)
+        qp = SafetyQP(U, 8)
+        # 4 collision rows that push in different directions more than the box allows
+        ang = rng.uniform(0, 2 * np.pi, 4)
+        a = np.stack([np.cos(ang), np.sin(ang)], 1) * rng.uniform(0.5, 3, (4, 1))
+        b = -rng.uniform(0.3, 1.0, 4) * np.linalg.norm(a, axis=1)
+        A = np.vstack([[1e-3, 0], [0, 1e-3], [0, 0], [0, 0], a])
+        B = np.concatenate([[10, 10, np.inf, np.inf], b])
+        r = qp.solve(rng.uniform(-U, U, 2), A, B)
+        an = a / np.linalg.norm(a, axis=1)[:, None]
+        bn = b / np.linalg.norm(a, axis=1)
+        lp = linprog([0, 0, 1], A_ub=np.hstack([an, -np.ones((4, 1))]), b_ub=bn,
+                     bounds=[(-U, U), (-U, U), (0, None)], method="highs")
+        assert r.status == INFEASIBLE and r.applied == "soft"
+        assert r.slack[2] <= lp.fun + 1e-4, (r.slack, lp.fun)
+
+
+def test_fallback_applied_when_osqp_fails(monkeypatch):
+    qp = SafetyQP(0.3, 5, settings=dict(max_iter=1, check_termination=1, polishing=False))
+    A = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0], [0.0, 0.0], [1.0, 1.0]])
+    b = np.array([-0.2, -0.25, np.inf, np.inf, -0.5])
+    r = qp.solve([0.3, 0.3], A, b, fallback_u=[-0.3, -0.3])
+    assert r.status == INFEASIBLE and r.applied == "fallback" and r.stage == 4
+    np.testing.assert_array_equal(r.u, [-0.3, -0.3])
+
+
+def test_same_inputs_bit_identical_outputs():
+    rng = np.random.default_rng(11)
+    seq = [random_instance(rng, 0.35, 8) for _ in range(300)]
+    outs = []
+    for _ in range(2):
+        qp = SafetyQP(0.35, 10, shortcut_nominal=False)
+        outs.append([qp.solve(un, a, b) for un, a, b in seq])
+    for r1, r2 in zip(*outs):
+        assert r1.u.tobytes() == r2.u.tobytes()
+        assert (r1.status, r1.iterations, r1.stage_status) == (r2.status, r2.iterations, r2.stage_status)
+
+
+def test_unused_rows_and_row_limit():
+    qp = SafetyQP(0.3, 6)
+    r = qp.solve([0.1, 0.1], np.zeros((0, 2)), np.zeros(0))
+    assert r.status == SOLVED and r.n_rows == 0
+    np.testing.assert_allclose(r.u, [0.1, 0.1])
+    with pytest.raises(ValueError, match="sized for 6"):
+        qp.solve([0, 0], np.zeros((7, 2)), np.zeros(7))
