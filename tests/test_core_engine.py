@@ -56,6 +56,10 @@ def test_world_integrates_freezes_and_faults():
     assert [(x.robot_id, x.kind) for x in v] == [(2, VERDICT_FAULT)]
     # robot 2 got maximum braking -U sign(v): it slowed more than robot 1
     assert w.velocities[1, 1] < w.velocities[0, 1]
+    # the fault sticks: later steps brake robot 2 whatever it commands, with no new verdict
+    v_before = w.velocities[1, 1]
+    assert w.step(np.array([[0.0, U[0]], [0.0, U[1]]])) == []
+    assert w.velocities[1, 1] < v_before
     while w.t < 7.0 - 1e-9:
         w.step(np.array([[0.0, U[0]], [0.0, 0.0]]))
     assert w.status[0] == ELIMINATED and np.all(w.velocities[0] == 0)

@@ -12,8 +12,8 @@ One step k (t_k = k dt):
 2. ``World.step(u)`` integrates every non-eliminated robot over [t_k, t_k + dt] with its
    true kappa (exact ZOH, ``dynamics.zoh_step``), sets t_{k+1}, runs the referee on the
    new state, freezes newly eliminated robots (v = 0).
-Fault policy: a robot listed in ``faulted`` (its player missed the deadline) gets maximum
-braking ``u = -U_i sign(v_i)`` for that step and a FAULT verdict.
+Fault policy: a robot whose player missed the deadline gets a FAULT verdict once and maximum
+braking ``u = -U_i sign(v_i)`` at that step and every step after.
 
 ``python -m rlgl_world.engine [--seed N] [--robots N] [--scenario FILE]`` plays a game
 and prints the summary.
@@ -34,7 +34,7 @@ from rlgl_player.qp import INFEASIBLE, RELAXED, SOLVED
 from .dynamics import zoh_step
 from .referee import (ELIMINATED, FINISHED, PLAYING, VERDICT_ELIMINATED, VERDICT_FAULT,
                       VERDICT_FINISHED, Referee, Verdict)
-from .scenario import Scenario
+from .scenario import Scenario, load_scenario
 
 __all__ = ["World", "GameResult", "run_game", "main", "H_NAMES"]
 
@@ -59,6 +59,8 @@ class World:
         self.positions = np.array([r.start for r in robots], dtype=float).reshape(-1, 2)
         self.velocities = np.zeros_like(self.positions)
         self.status = np.full(len(robots), PLAYING, dtype=np.int8)
+        self.faulted: set[int] = set()
+        self._index = {int(rid): i for i, rid in enumerate(self.ids)}
 
     @property
     def n(self) -> int:
@@ -68,18 +70,26 @@ class World:
         """Fault policy: maximum braking ``-U_i sign(v_i)``."""
         return -self.accel_limits[i] * np.sign(self.velocities[i])
 
-    def step(self, u, faulted=None) -> list[Verdict]:
+    def step(self, u, faulted=()) -> list[Verdict]:
+        """Integrate one control period with inputs u (N, 2) and judge the new state.
+
+        faulted: robots whose player missed its deadline at this step. Each gets one FAULT
+        verdict, and from then on the fault policy every step (its u is ignored), since a
+        player that fell silent cannot be trusted to be back in time.
+        """
         u = np.array(u, dtype=float).reshape(self.n, 2)
         verdicts: list[Verdict] = []
         live = self.status != ELIMINATED
-        if faulted:
-            for rid in sorted(faulted):
-                i = int(np.flatnonzero(self.ids == rid)[0])
-                if live[i]:
-                    u[i] = self.fault_input(i)
-                    verdicts.append(Verdict(int(rid), VERDICT_FAULT, self.t, self.step_index,
-                                            float(np.linalg.norm(self.velocities[i])),
-                                            "no command in time: maximum braking applied"))
+        for rid in sorted(set(faulted) - self.faulted):
+            i = self._index[rid]
+            verdicts.append(Verdict(int(rid), VERDICT_FAULT, self.t, self.step_index,
+                                    float(np.linalg.norm(self.velocities[i])),
+                                    "no command in time: maximum braking from now on"))
+        self.faulted |= set(faulted)
+        for rid in self.faulted:
+            i = self._index[rid]
+            if live[i]:
+                u[i] = self.fault_input(i)
         u = np.clip(u, -self.accel_limits[:, None], self.accel_limits[:, None])
         p_new, v_new = zoh_step(self.positions, self.velocities, u, self.kappa, self.dt)
         self.positions = np.where(live[:, None], p_new, self.positions)
@@ -277,19 +287,8 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, help="override the game duration (s)")
     args = ap.parse_args(argv)
     try:
-        d = {}
-        if args.scenario:
-            import yaml
-            with open(args.scenario, encoding="utf-8") as fh:
-                d = yaml.safe_load(fh) or {}
-        if args.seed is not None:
-            d["seed"] = args.seed
-        if args.robots is not None:
-            d["n_robots"] = args.robots
-        if args.duration is not None:
-            d["duration"] = args.duration
-        scenario = Scenario.from_dict(d)
-    except (ValueError, OSError) as exc:
+        scenario = load_scenario(args.scenario, args.seed, args.robots, args.duration)
+    except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     result = run_game(scenario)

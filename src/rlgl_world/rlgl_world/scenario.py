@@ -35,7 +35,7 @@ give them):
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -324,3 +324,24 @@ class Scenario:
             with open(source, encoding="utf-8") as fh:
                 text = fh.read()
         return cls.from_dict(yaml.safe_load(text))
+
+
+def load_scenario(path=None, seed=None, robots=None, duration=None) -> Scenario:
+    """The scenario of a YAML file (default: the paper's), with command-line overrides.
+
+    Raises ValueError naming the file or the offending value.
+    """
+    scenario = Scenario()
+    if path is not None:
+        try:
+            with open(path, encoding="utf-8") as fh:
+                scenario = Scenario.from_dict(yaml.safe_load(fh))
+        except OSError as exc:
+            raise ValueError(f"scenario file {path}: {exc.strerror}") from None
+        except yaml.YAMLError as exc:
+            raise ValueError(f"scenario file {path}: not valid YAML ({exc})") from None
+        except ValueError as exc:
+            raise ValueError(f"scenario file {path}: {exc}") from None
+    changes = {name: value for name, value in
+               (("seed", seed), ("n_robots", robots), ("duration", duration)) if value is not None}
+    return replace(scenario, **changes) if changes else scenario
