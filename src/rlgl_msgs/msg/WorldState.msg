@@ -7,4 +7,6 @@ uint64 step
 # is the same time rounded to nanoseconds. Controllers use this one, so that a game played
 # through DDS is bit-identical to the in-process one.
 float64 time
+# True on the last state of a game, which players do not answer.
+bool game_over
 RobotState[] robots

@@ -71,6 +71,7 @@ class PlayerNode(Node):
         self.params = PlayerParams(**{n: self.get_parameter(n).value for n in PARAMETER_NAMES})
         self.robot_id = self.params.robot_id
         self.controller = None
+        self.game_over = False
         self._lights = {}  # (phase k, Light.state) -> Light, every light heard
         self._pending = None  # the latest WorldState not yet answered
         self._cmd_pub = self.create_publisher(Command, 'cmd', reliable())
@@ -94,6 +95,10 @@ class PlayerNode(Node):
     def _try_act(self) -> None:
         state = self._pending
         if state is None or self.controller is None:
+            return
+        if state.game_over:
+            self._pending = None
+            self.game_over = True
             return
         own, neighbours = neighbours_from(state, self.robot_id)
         if own is None or own.status == RobotState.ELIMINATED:

@@ -2,8 +2,8 @@
 
 One step k: publish /clock = t_k and /world/state for step k; wait until every robot not
 eliminated has sent its command for step k on /player_NN/cmd (or the wall-clock
-`step_timeout` passes: the missing robots get the core's fault policy, maximum braking,
-and a FAULT verdict); integrate with the true kappa_i (which no player ever sees), run
+`step_timeout` passes: each missing robot gets a FAULT verdict and, from then on, the
+core's fault policy, maximum braking, every step without being waited for); integrate with the true kappa_i (which no player ever sees), run
 the referee, publish the verdicts; go to step k+1. Nothing runs on timers in simulation
 time, so a game is deterministic and runs as fast as the machine allows, unless
 `realtime_factor` paces it against the wall clock.
@@ -38,6 +38,8 @@ class WorldNode(Node):
         self.step_timeout = self.declare_parameter('step_timeout', 10.0).value
         self.realtime_factor = self.declare_parameter('realtime_factor', 0.0).value
         self.autostart = self.declare_parameter('autostart', True).value
+        # Who must hear /world/state before step 0: every player, plus e.g. a recorder.
+        self.extra_state_subscribers = self.declare_parameter('extra_state_subscribers', 0).value
         if self.step_timeout <= 0:
             raise ValueError(f'world: step_timeout = {self.step_timeout!r} must be > 0 s')
         if self.realtime_factor < 0:
@@ -46,6 +48,8 @@ class WorldNode(Node):
         self.world = World(self.scenario)
         self.stats = GameStats()
         self.started = self.done = False
+        self.verdicts_published = 0
+        self._newly_faulted = set()
         self.on_step = None  # optional callback(world) after every step, for progress display
 
         self._clock_pub = self.create_publisher(Clock, '/clock', reliable())
@@ -69,7 +73,7 @@ class WorldNode(Node):
     def players_connected(self) -> bool:
         """Every player's command topic has a publisher, and every player hears the state."""
         return (all(sub.get_publisher_count() > 0 for sub in self._cmd_subs)
-                and self._state_pub.get_subscription_count() >= self.world.n)
+                and self._state_pub.get_subscription_count() >= self.world.n + self.extra_state_subscribers)
 
     def start(self) -> None:
         if self.started:
@@ -84,7 +88,7 @@ class WorldNode(Node):
         w = self.world
         stamp = stamp_of(w.t)
         self._clock_pub.publish(Clock(clock=stamp))
-        state = WorldState(step=w.step_index, time=w.t)
+        state = WorldState(step=w.step_index, time=w.t, game_over=self.done)
         state.header.stamp = stamp
         for i, rid in enumerate(w.ids):
             accel_limit, speed_limit, radius = self._static[i]
@@ -97,8 +101,11 @@ class WorldNode(Node):
             return
         self._u[:] = 0.0
         self._commands.clear()
-        self._waiting = {int(rid) for rid, s in zip(w.ids, w.status) if s != ELIMINATED}
+        # Faulted robots are braked by the world and no longer waited for.
+        self._waiting = {int(rid) for rid, s in zip(w.ids, w.status) if s != ELIMINATED} - w.faulted
         self._deadline = time.monotonic() + self.step_timeout
+        if not self._waiting:
+            self._advance()
 
     def _on_command(self, msg: Command) -> None:
         if self.done or msg.step != self.world.step_index or msg.id not in self._waiting:
@@ -107,18 +114,20 @@ class WorldNode(Node):
         self._u[self._index[msg.id]] = (msg.u.x, msg.u.y)
         self._commands[msg.id] = msg
         if not self._waiting:
-            self._advance(faulted=())
+            self._advance()
 
-    def _advance(self, faulted) -> None:
+    def _advance(self) -> None:
         w = self.world
         for msg in self._commands.values():
             self.stats.add_command(msg.id, w.t, msg.qp_status, msg.solve_time,
                                    {name: getattr(msg, name) for name in H_FIELDS})
-        verdicts = w.step(self._u, faulted=set(faulted))
+        verdicts = w.step(self._u, faulted=self._newly_faulted)
+        self._newly_faulted = set()
         for v in verdicts:
             out = Verdict(id=v.robot_id, kind=v.kind, step=v.step, speed=v.speed, reason=v.reason)
             out.header.stamp = stamp_of(v.t)
             self._verdict_pub.publish(out)
+            self.verdicts_published += 1
             self.stats.add_verdict(v.robot_id, v.kind, v.t)
             if v.kind != Verdict.FINISHED:
                 self.get_logger().info(f'robot {v.robot_id}: {v.reason} (t = {v.t:.2f} s)')
@@ -141,8 +150,9 @@ class WorldNode(Node):
             self._publish_step()
         elif self._waiting and now > self._deadline:
             self.get_logger().warning(f'step {self.world.step_index}: no command in {self.step_timeout} s '
-                                      f'from robot(s) {sorted(self._waiting)}')
-            self._advance(faulted=self._waiting)
+                                      f'from robot(s) {sorted(self._waiting)}: fault policy from now on')
+            self._newly_faulted = set(self._waiting)
+            self._advance()
 
 
 def main(args=None):

@@ -1,0 +1,278 @@
+"""The launcher: plays one game through the ROS 2 node graph and records it to a bag.
+
+It writes the game's ROS parameter file (one section per node, the standard
+`--ros-args --params-file` format), starts the doll, the world, the recorder and the
+players with rclpy executors, in this process or with the players spread over several
+processes (DDS carries the game across them), waits until every node is connected,
+runs the lock-step to the end with a progress bar, closes the bag and prints a summary.
+Ctrl-C ends the game early and still closes the bag.
+
+`./rlgl run` and `ros2 run rlgl_world game` both come here.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import rclpy
+import yaml
+from rclpy.context import Context
+from rclpy.experimental import EventsExecutor
+from rclpy.utilities import remove_ros_args
+from tqdm import tqdm
+
+from rlgl_doll.doll_node import DollNode
+from rlgl_doll.qos import latched, reliable
+from rlgl_player.player_node import PlayerNode, namespace_of
+from rlgl_world.referee import ELIMINATED, FINISHED, PLAYING
+from rlgl_world.scenario import Scenario, load_scenario
+
+CONNECT_TIMEOUT = 60.0  # wall seconds for every node to discover every other one
+
+
+def parameters_file(scenario: Scenario, scenario_path: Path, step_timeout: float,
+                    realtime_factor: float) -> dict:
+    """The ROS parameters of every node of a game, keyed by fully qualified node name."""
+    sim_time = {'use_sim_time': True}
+    params = {
+        '/doll': {'ros__parameters': {**sim_time, 'green_times': list(scenario.schedule.green),
+                                      'red_times': list(scenario.schedule.red)}},
+        '/world': {'ros__parameters': {'scenario_file': str(scenario_path), 'step_timeout': step_timeout,
+                                       'realtime_factor': realtime_factor, 'autostart': False,
+                                       'extra_state_subscribers': 1}},  # the recorder
+        '/recorder': {'ros__parameters': dict(sim_time)},
+    }
+    for player in scenario.player_params():
+        params[f'{namespace_of(player.robot_id)}/player'] = {
+            'ros__parameters': {**sim_time, **dataclasses.asdict(player)}}
+    return params
+
+
+def game_topics(scenario: Scenario) -> list:
+    """Every topic of a game, with the QoS its publisher offers."""
+    from rlgl_world.recorder import TopicSpec
+    from rlgl_world.world_node import VERDICT_DEPTH
+    topics = [TopicSpec('/clock', 'rosgraph_msgs/msg/Clock', reliable()),
+              TopicSpec('/doll/light', 'rlgl_msgs/msg/Light', latched()),
+              TopicSpec('/doll/schedule', 'rlgl_msgs/msg/Schedule', latched()),
+              TopicSpec('/world/scenario', 'std_msgs/msg/String', latched()),
+              TopicSpec('/world/state', 'rlgl_msgs/msg/WorldState', reliable()),
+              TopicSpec('/world/verdicts', 'rlgl_msgs/msg/Verdict', latched(VERDICT_DEPTH))]
+    topics += [TopicSpec(f'{namespace_of(p.robot_id)}/cmd', 'rlgl_msgs/msg/Command', reliable())
+               for p in scenario.player_params()]
+    return topics
+
+
+def split_players(ids, processes: int) -> list[list[int]]:
+    """Players of process p (p = 0 is the launcher's own, with world, doll and recorder)."""
+    return [[int(rid) for rid in ids[p::processes]] for p in range(processes)]
+
+
+def run_worker(player_ids: list[int], params_file: str) -> int:
+    """A process that runs some of the players until the game is over (or it is interrupted)."""
+    context = Context()
+    rclpy.init(args=['--ros-args', '--params-file', params_file], context=context)
+    executor = EventsExecutor(context=context)
+    nodes = [PlayerNode(namespace=namespace_of(rid), context=context) for rid in player_ids]
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        # spin_once in a loop: EventsExecutor.spin() (rclpy 7.1.6) served none of the callbacks here.
+        while context.ok() and not all(node.game_over for node in nodes):
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        context.try_shutdown()
+    return 0
+
+
+class Game:
+    """The nodes of this process and the worker processes of one game."""
+
+    def __init__(self, scenario: Scenario, out_dir: Path, processes: int, realtime_factor: float,
+                 step_timeout: float, workdir: Path):
+        from rlgl_world.recorder import BagRecorder
+        from rlgl_world.world_node import WorldNode
+
+        scenario_path = workdir / 'scenario.yaml'
+        scenario.to_yaml(scenario_path)
+        self.params_file = workdir / 'params.yaml'
+        self.params_file.write_text(yaml.safe_dump(
+            parameters_file(scenario, scenario_path, step_timeout, realtime_factor), sort_keys=False))
+        self.scenario = scenario
+        self.workers, self.nodes, self.recorder = [], [], None
+        self.context = Context()
+        rclpy.init(args=['--ros-args', '--params-file', str(self.params_file)], context=self.context)
+        self.executor = EventsExecutor(context=self.context)
+        try:
+            self.recorder_node = rclpy.create_node('recorder', context=self.context)
+            self.nodes.append(self.recorder_node)
+            self.topics = game_topics(scenario)
+            # First, so that an existing recording is refused before anything starts.
+            self.recorder = BagRecorder(self.recorder_node, out_dir, self.topics)
+            self.world = WorldNode(context=self.context)
+            self.nodes += [self.world, DollNode(context=self.context)]
+            groups = split_players([p.robot_id for p in scenario.player_params()], processes)
+            self.nodes += [PlayerNode(namespace=namespace_of(rid), context=self.context) for rid in groups[0]]
+            for node in self.nodes:
+                self.executor.add_node(node)
+            self.workers = [subprocess.Popen([sys.executable, '-m', 'rlgl_world.launcher', '--worker',
+                                              ','.join(map(str, ids)), str(self.params_file)])
+                            for ids in groups[1:] if ids]
+        except BaseException:
+            self.close()
+            raise
+
+    def recorder_connected(self) -> bool:
+        return all(self.recorder_node.count_publishers(t.name) > 0 for t in self.topics)
+
+    def connect(self, timeout: float = CONNECT_TIMEOUT) -> None:
+        deadline = time.monotonic() + timeout
+        while not (self.world.players_connected() and self.recorder_connected()):
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'the node graph did not connect within {timeout:g} s '
+                                   f'(players or recorder missing)')
+            for worker in self.workers:
+                if worker.poll() is not None:
+                    raise RuntimeError(f'player process {worker.args[3]} exited with code {worker.returncode}')
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def play(self, progress: tqdm | None) -> None:
+        last = [0.0]
+
+        def on_step(world):
+            if progress is not None and (world.t - last[0] >= 0.5 or self.world.done):
+                progress.update(world.t - last[0])
+                last[0] = world.t
+                progress.set_postfix(playing=int((world.status == PLAYING).sum()),
+                                     eliminated=int((world.status == ELIMINATED).sum()),
+                                     finished=int((world.status == FINISHED).sum()))
+        self.world.on_step = on_step
+        self.world.start()
+        while not self.world.done:
+            self.executor.spin_once(timeout_sec=0.1)
+        self.drain()
+
+    def drain(self, timeout: float = 5.0) -> None:
+        """Spin until the recorder holds every state and verdict the world published."""
+        deadline = time.monotonic() + timeout
+        world = self.world
+        while time.monotonic() < deadline:
+            counts = self.recorder.counts
+            if (counts['/world/state'] >= world.world.step_index + 1
+                    and counts['/world/verdicts'] >= world.verdicts_published):
+                return
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
+        for worker in self.workers:
+            if worker.poll() is None:
+                worker.send_signal(signal.SIGINT)
+        for worker in self.workers:
+            try:
+                worker.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                worker.kill()
+        for node in self.nodes:
+            node.destroy_node()
+        self.executor.shutdown()
+        self.context.try_shutdown()
+
+
+def default_out_dir(scenario: Scenario) -> Path:
+    stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
+    return Path('bags') / f'game_{stamp}_seed{scenario.seed}_n{scenario.n_robots}'
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog='rlgl run', description=__doc__.split('\n\n')[0])
+    parser.add_argument('--seed', type=int, help="the robots' draw (default: the scenario's, 0)")
+    parser.add_argument('--robots', type=int, help='number of robots (default: the scenario\'s, 22)')
+    parser.add_argument('--duration', type=float, help='game duration in s (default: the scenario\'s, 80)')
+    parser.add_argument('--scenario', help="scenario YAML file (default: the paper's)")
+    parser.add_argument('--out', help='bag directory (default: bags/game_<time>_seed<N>_n<robots>)')
+    parser.add_argument('--processes', type=int, default=1,
+                        help='processes to spread the players over (1: every node in this one)')
+    parser.add_argument('--realtime', type=float, default=0.0, metavar='FACTOR',
+                        help='pace simulation time at FACTOR x the wall clock (default 0: as fast as possible)')
+    parser.add_argument('--step-timeout', type=float, default=10.0,
+                        help='wall seconds the world waits for a command before the fault policy (default 10)')
+    parser.add_argument('--no-progress', action='store_true', help='no progress bar')
+    parser.add_argument('--worker', nargs=2, metavar=('IDS', 'PARAMS_FILE'), help=argparse.SUPPRESS)
+    args = parser.parse_args(remove_ros_args(sys.argv)[1:] if argv is None else argv)
+    if args.worker:
+        return run_worker([int(i) for i in args.worker[0].split(',')], args.worker[1])
+    try:
+        scenario = load_scenario(args.scenario, args.seed, args.robots, args.duration)
+        if args.processes < 1 or args.processes > scenario.n_robots:
+            raise ValueError(f'--processes {args.processes}: must be between 1 and the number of robots '
+                             f'({scenario.n_robots})')
+        if args.realtime < 0:
+            raise ValueError(f'--realtime {args.realtime}: must be >= 0')
+        if args.step_timeout <= 0:
+            raise ValueError(f'--step-timeout {args.step_timeout}: must be > 0')
+        out_dir = Path(args.out) if args.out else default_out_dir(scenario)
+    except ValueError as exc:
+        print(f'rlgl run: {exc}', file=sys.stderr)
+        return 2
+
+    with tempfile.TemporaryDirectory(prefix='rlgl-') as workdir:
+        try:
+            game = Game(scenario, out_dir, args.processes, args.realtime, args.step_timeout, Path(workdir))
+        except (ValueError, OSError) as exc:
+            print(f'rlgl run: {exc}', file=sys.stderr)
+            return 2
+        interrupted = False
+        wall0 = time.monotonic()
+        progress = None
+        try:
+            game.connect()
+            wall0 = time.monotonic()
+            progress = None if args.no_progress else tqdm(total=scenario.duration, unit='s', desc='sim time',
+                                                          bar_format='{l_bar}{bar}| {n:.1f}/{total:.0f} s '
+                                                                     '[{elapsed}<{remaining}{postfix}]')
+            game.play(progress)
+        except KeyboardInterrupt:
+            interrupted = True
+        except RuntimeError as exc:
+            print(f'rlgl run: {exc}', file=sys.stderr)
+            game.close()
+            return 1
+        finally:
+            if progress is not None:
+                progress.close()
+        wall = time.monotonic() - wall0
+        sim_t = game.world.world.t
+        game.close()
+    print(summary(game, out_dir, wall, sim_t, interrupted))
+    return 130 if interrupted else 0
+
+
+def summary(game: Game, out_dir: Path, wall: float, sim_t: float, interrupted: bool) -> str:
+    scenario = game.scenario
+    lines = [f"{'INTERRUPTED at' if interrupted else 'game over at'} t = {sim_t:.2f} s: "
+             f'{scenario.n_robots} robots, seed {scenario.seed}']
+    lines += game.world.stats.lines()
+    rate = sim_t / wall if wall > 0 else float('inf')
+    lines.append(f'wall time {wall:.1f} s, real-time factor {rate:.1f}x '
+                 f'({game.world.world.step_index / max(wall, 1e-9):.0f} steps/s)')
+    counts = game.recorder.counts
+    lines.append(f'bag: {out_dir} ({sum(counts.values())} messages on {len(counts)} topics)')
+    return '\n'.join(lines)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
