@@ -108,7 +108,8 @@ def test_bag_topics_and_counts_with_rosbags(short_bag, reference):
 def expected_counts(ref):
     live_states = (ref.status[:-1] != ELIMINATED).sum(axis=0)  # answered states per robot
     counts = {'/clock': ref.n_steps + 1, '/world/state': ref.n_steps + 1, '/doll/schedule': 1,
-              '/world/scenario': 1, '/doll/light': 6, '/world/verdicts': len(ref.verdicts)}
+              '/world/scenario': 1, '/doll/light': 6, '/world/verdicts': len(ref.verdicts),
+              '/world/markers': len(range(0, ref.n_steps + 1, 10)) + (ref.n_steps % 10 != 0)}
     counts.update({f'/player_{rid:02d}/cmd': int(n) for rid, n in zip(ref.ids, live_states)})
     return counts
 
@@ -211,3 +212,26 @@ def test_an_existing_recording_is_never_overwritten(tmp_path):
     assert str(out) in result.stderr
     assert (out / 'metadata.yaml').read_text() == 'precious'
     assert list(out.iterdir()) == [out / 'metadata.yaml']
+
+
+def test_markers_show_walls_finish_line_by_light_and_robots_by_status(short_bag, reference):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    rec = recording.load(short_bag[0])
+    colours = []
+    with open(next(short_bag[0].glob('*.mcap')), 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, _, message, markers in reader.iter_decoded_messages(topics=['/world/markers']):
+            by_ns = {}
+            for m in markers.markers:
+                by_ns.setdefault(m.ns, []).append(m)
+            assert len(by_ns['walls']) == 1 and len(by_ns['robots']) == len(reference.ids)
+            t = message.log_time * 1e-9
+            colours.append((t, by_ns['finish_line'][0].color.g > by_ns['finish_line'][0].color.r))
+            s = int(round(t / 0.01))
+            eliminated = rec.status[s] == ELIMINATED
+            assert [m.type == 1 for m in by_ns['robots']] == list(eliminated)  # CUBE for the dead
+    schedule = Schedule.paper()
+    assert all(green == schedule.phase_at(t).green for t, green in colours)
+    assert {green for _, green in colours} == {True, False}

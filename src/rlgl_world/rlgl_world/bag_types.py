@@ -134,6 +134,22 @@ def typestore_from_bag(bag: Path | str, base: Stores = Stores.EMPTY) -> Typestor
     return typestore_from_definitions(recorded_definitions(bag), base)
 
 
+def recorded_topics(bag: Path | str) -> dict[str, tuple[str, list]]:
+    """{topic: (msgtype, offered QoS profiles as rosbags Qos)} from the bag's channel records."""
+    from mcap.records import Channel, Schema
+    from rosbags.rosbag2.metadata import parse_qos
+
+    topics, schemas = {}, {}
+    for path in _mcap_files(Path(bag)):
+        for record in _mcap_records(path):
+            if isinstance(record, Schema):
+                schemas[record.id] = record.name
+            elif isinstance(record, Channel):
+                topics[record.topic] = (schemas.get(record.schema_id, ''),
+                                        parse_qos(record.metadata.get('offered_qos_profiles', '')))
+    return topics
+
+
 class RawMessage(NamedTuple):
     topic: str
     msgtype: str

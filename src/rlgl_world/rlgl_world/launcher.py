@@ -65,7 +65,8 @@ def game_topics(scenario: Scenario) -> list:
               TopicSpec('/doll/schedule', 'rlgl_msgs/msg/Schedule', latched()),
               TopicSpec('/world/scenario', 'std_msgs/msg/String', latched()),
               TopicSpec('/world/state', 'rlgl_msgs/msg/WorldState', reliable()),
-              TopicSpec('/world/verdicts', 'rlgl_msgs/msg/Verdict', latched(VERDICT_DEPTH))]
+              TopicSpec('/world/verdicts', 'rlgl_msgs/msg/Verdict', latched(VERDICT_DEPTH)),
+              TopicSpec('/world/markers', 'visualization_msgs/msg/MarkerArray', reliable())]
     topics += [TopicSpec(f'{namespace_of(p.robot_id)}/cmd', 'rlgl_msgs/msg/Command', reliable())
                for p in scenario.player_params()]
     return topics
@@ -165,13 +166,11 @@ class Game:
         self.drain()
 
     def drain(self, timeout: float = 5.0) -> None:
-        """Spin until the recorder holds every state and verdict the world published."""
+        """Spin until the recorder holds every message the world published."""
         deadline = time.monotonic() + timeout
-        world = self.world
         while time.monotonic() < deadline:
             counts = self.recorder.counts
-            if (counts['/world/state'] >= world.world.step_index + 1
-                    and counts['/world/verdicts'] >= world.verdicts_published):
+            if all(counts[topic] >= n for topic, n in self.world.published.items()):
                 return
             self.executor.spin_once(timeout_sec=0.05)
 

@@ -19,11 +19,13 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from rlgl_msgs.msg import Command, RobotState, Verdict, WorldState
 from std_msgs.msg import String
+from visualization_msgs.msg import MarkerArray
 
 from rlgl_doll.doll_node import stamp_of
 from rlgl_doll.qos import latched, reliable
 from rlgl_player.player_node import namespace_of
 from rlgl_world.engine import World
+from rlgl_world.markers import game_markers
 from rlgl_world.referee import ELIMINATED
 from rlgl_world.scenario import Scenario
 from rlgl_world.stats import H_FIELDS, GameStats
@@ -38,6 +40,8 @@ class WorldNode(Node):
         self.step_timeout = self.declare_parameter('step_timeout', 10.0).value
         self.realtime_factor = self.declare_parameter('realtime_factor', 0.0).value
         self.autostart = self.declare_parameter('autostart', True).value
+        # Simulation seconds between two /world/markers (visualization only; 0: none).
+        self.marker_period = self.declare_parameter('marker_period', 0.1).value
         # Who must hear /world/state before step 0: every player, plus e.g. a recorder.
         self.extra_state_subscribers = self.declare_parameter('extra_state_subscribers', 0).value
         if self.step_timeout <= 0:
@@ -48,7 +52,7 @@ class WorldNode(Node):
         self.world = World(self.scenario)
         self.stats = GameStats()
         self.started = self.done = False
-        self.verdicts_published = 0
+        self.published = {'/world/state': 0, '/world/verdicts': 0, '/world/markers': 0}  # messages sent per topic
         self._newly_faulted = set()
         self.on_step = None  # optional callback(world) after every step, for progress display
 
@@ -56,6 +60,8 @@ class WorldNode(Node):
         self._state_pub = self.create_publisher(WorldState, '/world/state', reliable())
         self._verdict_pub = self.create_publisher(Verdict, '/world/verdicts', latched(VERDICT_DEPTH))
         self._scenario_pub = self.create_publisher(String, '/world/scenario', latched())
+        self._marker_pub = self.create_publisher(MarkerArray, '/world/markers', reliable())
+        self._marker_every = max(1, round(self.marker_period / self.scenario.dt)) if self.marker_period > 0 else 0
         self._cmd_subs = [self.create_subscription(Command, f'{namespace_of(int(rid))}/cmd', self._on_command,
                                                    reliable()) for rid in self.world.ids]
         self._index = {int(rid): i for i, rid in enumerate(self.world.ids)}
@@ -97,6 +103,11 @@ class WorldNode(Node):
                 radius=radius, position=Point(x=float(w.positions[i, 0]), y=float(w.positions[i, 1])),
                 velocity=Vector3(x=float(w.velocities[i, 0]), y=float(w.velocities[i, 1]))))
         self._state_pub.publish(state)
+        self.published['/world/state'] += 1
+        if self._marker_every and (w.step_index % self._marker_every == 0 or self.done):
+            green = self.scenario.schedule.phase_at(w.t).green
+            self._marker_pub.publish(game_markers(self.scenario, w.positions, w.status, green, stamp))
+            self.published['/world/markers'] += 1
         if self.done:
             return
         self._u[:] = 0.0
@@ -127,7 +138,7 @@ class WorldNode(Node):
             out = Verdict(id=v.robot_id, kind=v.kind, step=v.step, speed=v.speed, reason=v.reason)
             out.header.stamp = stamp_of(v.t)
             self._verdict_pub.publish(out)
-            self.verdicts_published += 1
+            self.published['/world/verdicts'] += 1
             self.stats.add_verdict(v.robot_id, v.kind, v.t)
             if v.kind != Verdict.FINISHED:
                 self.get_logger().info(f'robot {v.robot_id}: {v.reason} (t = {v.t:.2f} s)')
