@@ -1,0 +1,248 @@
+"""./rlgl analyze: the summary of a recorded game against the same game played in-process,
+barriers recomputed from the states against the players' own reports, cut-off bags, bad input."""
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rlgl_player.barriers import pair_rows, playground_rows, velocity_rows
+
+from rlgl_world import analysis
+from rlgl_world.engine import run_game
+from rlgl_world.recording import load
+from rlgl_world.referee import ELIMINATED
+from rlgl_world.scenario import load_scenario
+
+SHORT = Path(__file__).parent / 'data' / 'short_game.yaml'
+
+
+def launcher(out, *args, **kwargs):
+    return subprocess.Popen([sys.executable, '-m', 'rlgl_world.launcher', '--no-progress', '--out', str(out), *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kwargs)
+
+
+@pytest.fixture(scope='module')
+def short_bag(tmp_path_factory):
+    """The short game (8 robots, 24 s: one elimination, five finishes, infeasible QPs) through the node graph."""
+    out = tmp_path_factory.mktemp('analysis') / 'short'
+    process = launcher(out, '--scenario', str(SHORT))
+    stdout, stderr = process.communicate(timeout=300)
+    assert process.returncode == 0, f'launcher failed:\n{stdout}\n{stderr}'
+    return out
+
+
+@pytest.fixture(scope='module')
+def reference():
+    """The same game in-process (no ROS): the values the analysis must reproduce."""
+    return run_game(load_scenario(SHORT))
+
+
+@pytest.fixture(scope='module')
+def summary(short_bag):
+    return run_json(short_bag)
+
+
+def run_json(bag):
+    """analysis.main(['BAG', '--json']) in a subprocess: (rc, parsed JSON or None, stderr)."""
+    result = subprocess.run([sys.executable, '-m', 'rlgl_world.cli', 'analyze', str(bag), '--json'],
+                            capture_output=True, text=True, timeout=300)
+    return result.returncode, (json.loads(result.stdout) if result.returncode == 0 else None), result.stderr
+
+
+def final_state_minima(ref):
+    """{name: min} of each barrier at the in-process game's final state (which no player answers),
+    evaluated with the player's own barrier functions."""
+    sc = ref.scenario
+    specs = {r.robot_id: r for r in sc.robots()}
+    out = dict.fromkeys(('h1_x', 'h1_y', 'h2', 'h3_x', 'h3_y', 'h4'), math.inf)
+    s = ref.n_steps
+    P, V, st = ref.positions[s], ref.velocities[s], ref.status[s]
+    for i, rid in enumerate(ref.ids):
+        if st[i] == ELIMINATED:
+            continue
+        h1 = playground_rows(P[i], V[i], sc.width, sc.length, sc.radius, sc.gamma_playground, sc.kappa_up)[0]
+        h3 = velocity_rows(V[i], specs[int(rid)].speed_limit, sc.gamma_velocity, sc.kappa_low)[0]
+        others = [j for j in range(len(ref.ids)) if j != i]
+        obst = st[others] == ELIMINATED
+        hp = pair_rows(P[i], V[i], 1.0, P[others], V[others], np.ones(len(others)), obst, sc.d0,
+                       sc.gamma_collision, sc.kappa_low, sc.kappa_up)[0]
+        for name, val in (('h1_x', h1[0]), ('h1_y', h1[1]), ('h3_x', h3[0]), ('h3_y', h3[1]),
+                          ('h2', hp[~obst].min(initial=math.inf)), ('h4', hp[obst].min(initial=math.inf))):
+            out[name] = min(out[name], float(val))
+    return out
+
+
+def reference_minima(ref):
+    """min over every state of each barrier in the in-process game: its acts (GameResult.h) and its
+    final state."""
+    final = final_state_minima(ref)
+    return {name: min(float(np.nanmin(ref.h[:, :, c])), final[name])
+            for c, name in enumerate(('h1_x', 'h1_y', 'h2', 'h3_x', 'h3_y', 'h4'))}
+
+
+def test_summary_matches_the_in_process_game(summary, reference):
+    rc, s, stderr = summary
+    assert rc == 0, stderr
+    ref = reference
+    assert s['robots'] == len(ref.ids) == 8
+    assert s['complete'] is True
+    assert s['sim_time'] == pytest.approx(ref.t[ref.n_steps], abs=1e-9)
+    for key, expected in (('eliminated', ref.eliminated()), ('finished', ref.finished())):
+        assert [e['id'] for e in s[key]] == [rid for rid, _ in expected], key
+        assert [e['t'] for e in s[key]] == pytest.approx([t for _, t in expected], abs=1e-9), key
+    assert len(s['eliminated']) == 1 and len(s['finished']) == 5
+    counts = ref.qp_counts()
+    assert {k: s['qp'][k] for k in ('solved', 'relaxed', 'infeasible')} == \
+        {k: counts[k] for k in ('solved', 'relaxed', 'infeasible')}
+    assert s['qp']['infeasible'] > 0 and s['qp']['unanswered'] == 0
+    expected = reference_minima(ref)
+    for name in ('h1_x', 'h1_y', 'h2', 'h3_x', 'h3_y', 'h4'):
+        assert s['min_h'][name]['value'] == pytest.approx(expected[name], abs=1e-9), name
+    assert s['min_h']['h1']['value'] == pytest.approx(min(expected['h1_x'], expected['h1_y']), abs=1e-9)
+    assert s['min_h']['h3']['value'] == pytest.approx(min(expected['h3_x'], expected['h3_y']), abs=1e-9)
+    # where: the in-process game's argmin (first state, first robot) is among the robots/pairs reported
+    for name, key in (('h1_x', 'h1x'), ('h2', 'h2'), ('h3_y', 'h3y'), ('h4', 'h4')):
+        value, rid, t = ref.h_min()[key]
+        entry = s['min_h'][name]
+        if entry['value'] == pytest.approx(value, abs=1e-12):
+            who = entry.get('robots') or [p[0] for p in entry['pairs']] + [p[1] for p in entry['pairs']]
+            assert rid in who, (name, entry, ref.h_min()[key])
+    for name in ('h2', 'h4'):
+        assert all(len(p) == 2 for p in s['min_h'][name]['pairs'])
+
+
+def test_violations_and_overlaps_from_the_reference_states(summary, reference):
+    """violations: states with any h < -1e-9; overlaps: states with two disks closer than 2 r0."""
+    _, s, _ = summary
+    ref = reference
+    sc = ref.scenario
+    P = ref.positions
+    d = np.linalg.norm(P[:, :, None, :] - P[:, None, :, :], axis=-1)
+    iu = np.triu_indices(len(ref.ids), 1)
+    pairs = d[:, iu[0], iu[1]]
+    assert s['overlaps'] == int((pairs < 2 * sc.radius).any(axis=1).sum())
+    assert s['overlap_pair_steps'] == int((pairs < 2 * sc.radius).sum())
+    assert s['min_distance']['value'] == pytest.approx(pairs.min(), abs=1e-12)
+    # every act's values (GameResult.h holds h1, h3 and the per-robot pair minima) and the final state
+    acted = np.where(np.isnan(ref.h), np.inf, ref.h)
+    per_state = list((acted < -analysis.VIOLATION_TOL).any(axis=(1, 2)))
+    per_state.append(min(final_state_minima(ref).values()) < -analysis.VIOLATION_TOL)
+    assert s['violations'] == int(sum(per_state))
+    by = s['violations_by_h']
+    for c, name in enumerate(('h1_x', 'h1_y', 'h2', 'h3_x', 'h3_y', 'h4')):
+        assert by[name] == int((acted[:, :, c] < -analysis.VIOLATION_TOL).any(axis=1).sum()
+                               + (final_state_minima(ref)[name] < -analysis.VIOLATION_TOL)), name
+    assert isinstance(s['violations'], int) and isinstance(s['overlaps'], int)
+
+
+def test_recomputed_barriers_equal_what_the_players_reported(short_bag):
+    rec = load(short_bag)
+    b = analysis.compute_barriers(rec)
+    mine = b.per_robot()
+    reported = rec.h
+    answered = ~np.isnan(reported).any(axis=-1)
+    # players answer every state but the last, except eliminated robots
+    expected = ~b.eliminated
+    expected[-1] = False
+    assert np.array_equal(answered, expected)
+    assert answered.sum() > 15000
+    np.testing.assert_allclose(mine[answered], reported[answered], rtol=0, atol=1e-12)
+    assert np.array_equal(np.isinf(mine[answered]), np.isinf(reported[answered]))
+    # h4 exists only once robot 7 is out, and is reported by the others from then on
+    assert np.isfinite(reported[:, :, 5]).any() and np.isinf(reported[:700, :, 5][answered[:700]]).all()
+
+
+def test_text_summary(short_bag):
+    result = subprocess.run([sys.executable, '-m', 'rlgl_world.cli', 'analyze', str(short_bag)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    out = result.stdout
+    for needle in ('robots: 8', 'eliminated (1): 7 at 7.00 s', 'finished (5)', 'h1_x', 'h2', 'h3_y', 'h4',
+                   'steps with any barrier', 'disk overlaps', 'QP outcomes', 'infeasible', 'sim time: 24.00 s'):
+        assert needle in out, needle
+    assert result.stderr == ''
+
+
+def test_cut_off_bag_is_analysed_up_to_its_last_message(tmp_path):
+    out = tmp_path / 'killed'
+    process = launcher(out, '--robots', '4', '--realtime', '2', start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        first_growth = None
+        while time.monotonic() < deadline:
+            files = list(out.glob('*.mcap')) if out.exists() else []
+            size = files[0].stat().st_size if files else 0
+            if size > 0 and first_growth is None:
+                first_growth = (time.monotonic(), size)
+            # a couple of 1 s flush periods after the first data reached the disk
+            if first_growth and time.monotonic() - first_growth[0] > 3.5 and size > first_growth[1]:
+                break
+            assert process.poll() is None, process.communicate()
+            time.sleep(0.2)
+        else:
+            pytest.fail('the bag did not grow')
+    finally:
+        os.killpg(process.pid, signal.SIGKILL)
+        process.communicate(timeout=30)
+    assert not (out / 'metadata.yaml').exists()
+    rc, s, stderr = run_json(out)
+    assert rc == 0, stderr
+    assert 'warning' in stderr and str(out) in stderr and 'cut off' in stderr
+    assert s['complete'] is False
+    assert 0 < s['sim_time'] < 80.0
+    assert f"t = {s['sim_time']:.2f} s" in stderr
+    assert s['robots'] == 4
+    assert s['qp']['solved'] + s['qp']['relaxed'] + s['qp']['infeasible'] > 0
+
+
+def bad(path):
+    result = subprocess.run([sys.executable, '-m', 'rlgl_world.cli', 'analyze', str(path)],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2, (result.stdout, result.stderr)
+    assert str(path) in result.stderr
+    assert 'Traceback' not in result.stderr
+    return result.stderr
+
+
+def test_bad_inputs(tmp_path, short_bag):
+    assert 'no such file' in bad(tmp_path / 'nowhere')
+    empty = tmp_path / 'empty'
+    empty.mkdir()
+    assert 'not a bag' in bad(empty)
+    junk = tmp_path / 'junk'
+    junk.mkdir()
+    (junk / 'junk.mcap').write_bytes(b'this is not an mcap file at all' * 10)
+    bad(junk)
+    # a real, complete bag without /world/state: the short game minus that topic
+    no_state = tmp_path / 'no_state'
+    copy_bag_without(short_bag, no_state, '/world/state')
+    assert (no_state / 'metadata.yaml').exists()
+    assert '/world/state' in bad(no_state)
+
+
+def copy_bag_without(src, dst, topic):
+    """A complete rosbag2 MCAP bag with every message of src except those on topic."""
+    from mcap.records import Channel, Message, Schema
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from rlgl_world.bag_types import _mcap_files, _mcap_records, typestore_from_definitions
+    with Writer(dst, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        for path in _mcap_files(Path(src)):
+            schemas, connections = {}, {}
+            for record in _mcap_records(path):
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel) and record.topic != topic and record.id not in connections:
+                    schema = schemas[record.schema_id]
+                    text = schema.data.decode('utf-8')
+                    connections[record.id] = writer.add_connection(
+                        record.topic, schema.name, msgdef=text,
+                        rihs01=typestore_from_definitions({schema.name: text}).hash_rihs01(schema.name))
+                elif isinstance(record, Message) and record.channel_id in connections:
+                    writer.write(connections[record.channel_id], record.log_time, record.data)
