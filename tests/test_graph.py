@@ -173,8 +173,8 @@ def test_a_silent_player_gets_a_fault_verdict_and_the_game_goes_on(tmp_path):
         assert time.monotonic() < deadline and process.poll() is None, 'the game did not start'
         found = subprocess.run(['pgrep', '-P', str(process.pid), '-f', 'launcher --worker'], capture_output=True, text=True)
         pids = [int(p) for p in found.stdout.split() if int(p) != os.getpid()]
-        if pids and any(out.glob('*.mcap')):
-            worker = pids[0]
+        if pids and any(out.glob('*.mcap')) and next(out.glob('*.mcap')).stat().st_size > 10_000:
+            worker = pids[0]  # the game is under way: states have reached the bag
         time.sleep(0.2)
     time.sleep(1.0)
     os.kill(worker, signal.SIGKILL)
@@ -235,3 +235,23 @@ def test_markers_show_walls_finish_line_by_light_and_robots_by_status(short_bag,
     schedule = Schedule.paper()
     assert all(green == schedule.phase_at(t).green for t, green in colours)
     assert {green for _, green in colours} == {True, False}
+
+
+def test_a_second_game_on_the_same_domain_is_refused(tmp_path):
+    """Two games on one ROS domain would cross-talk (each world would hear the other's players)."""
+    first = launch(tmp_path / 'first', '--robots', '2', '--realtime', '1')
+    try:
+        deadline = time.monotonic() + 60
+        while not any((tmp_path / 'first').glob('*.mcap')):
+            assert time.monotonic() < deadline and first.poll() is None
+            time.sleep(0.2)
+        time.sleep(1.0)
+        second = subprocess.run([sys.executable, '-m', 'rlgl_world.launcher', '--robots', '2', '--no-progress',
+                                 '--out', str(tmp_path / 'second')], capture_output=True, text=True, timeout=120)
+        assert second.returncode == 1
+        assert 'another game is running on ROS_DOMAIN_ID=' in second.stderr
+    finally:
+        first.send_signal(signal.SIGINT)
+        first.communicate(timeout=60)
+    assert first.returncode == 130
+    assert recording.load(tmp_path / 'first').complete

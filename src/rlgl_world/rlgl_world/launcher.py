@@ -36,6 +36,7 @@ from rlgl_world.referee import ELIMINATED, FINISHED, PLAYING
 from rlgl_world.scenario import Scenario, load_scenario
 
 CONNECT_TIMEOUT = 60.0  # wall seconds for every node to discover every other one
+SETTLE_TIME = 1.0  # wall seconds after connecting in which another game on the domain must show up
 
 
 def parameters_file(scenario: Scenario, scenario_path: Path, step_timeout: float,
@@ -138,15 +139,26 @@ class Game:
     def recorder_connected(self) -> bool:
         return all(self.recorder_node.count_publishers(t.name) > 0 for t in self.topics)
 
+    def other_game_running(self) -> bool:
+        """Another world publishes game state on this ROS domain: the two games would cross-talk."""
+        return self.recorder_node.count_publishers('/world/state') > 1
+
     def connect(self, timeout: float = CONNECT_TIMEOUT) -> None:
         deadline = time.monotonic() + timeout
-        while not (self.world.players_connected() and self.recorder_connected()):
+        settled = None  # when the graph was first complete
+        while settled is None or time.monotonic() < settled + SETTLE_TIME:
+            if self.other_game_running():
+                domain = os.environ.get('ROS_DOMAIN_ID', '0')
+                raise RuntimeError(f'another game is running on ROS_DOMAIN_ID={domain} (a second /world/state '
+                                   f'publisher): run this one with another ROS_DOMAIN_ID')
+            if settled is None and self.world.players_connected() and self.recorder_connected():
+                settled = time.monotonic()
             if time.monotonic() > deadline:
                 raise RuntimeError(f'the node graph did not connect within {timeout:g} s '
                                    f'(players or recorder missing)')
             for worker in self.workers:
                 if worker.poll() is not None:
-                    raise RuntimeError(f'player process {worker.args[3]} exited with code {worker.returncode}')
+                    raise RuntimeError(f'the process of players {worker.args[4]} exited with code {worker.returncode}')
             self.executor.spin_once(timeout_sec=0.05)
 
     def play(self, progress: tqdm | None) -> None:

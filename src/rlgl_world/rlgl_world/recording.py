@@ -82,6 +82,10 @@ def load(bag: Path | str) -> Recording:
         raise ValueError(f'{bag}: no /world/state message: not an rlgl game recording')
     states.sort(key=lambda m: m.step)
     ids = np.array([r.id for r in states[0].robots], dtype=int)
+    steps = [m.step for m in states]
+    if len(set(steps)) != len(steps) or any(len(m.robots) != len(ids) for m in states):
+        raise ValueError(f'{bag}: world states of more than one game (repeated steps or changing robot sets): '
+                         f'was another game running on the same ROS_DOMAIN_ID?')
     S, N = len(states), len(ids)
     rec = Recording(
         path=bag, complete=(bag / 'metadata.yaml').exists() if bag.is_dir() else True,

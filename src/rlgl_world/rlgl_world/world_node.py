@@ -115,8 +115,7 @@ class WorldNode(Node):
         # Faulted robots are braked by the world and no longer waited for.
         self._waiting = {int(rid) for rid, s in zip(w.ids, w.status) if s != ELIMINATED} - w.faulted
         self._deadline = time.monotonic() + self.step_timeout
-        if not self._waiting:
-            self._advance()
+        # Nobody to wait for (every live robot faulted): _tick advances, not a recursion per step.
 
     def _on_command(self, msg: Command) -> None:
         if self.done or msg.step != self.world.step_index or msg.id not in self._waiting:
@@ -159,6 +158,8 @@ class WorldNode(Node):
         elif self._release_at is not None and now >= self._release_at:
             self._release_at = None
             self._publish_step()
+        elif not self._waiting and not self.done and self._release_at is None:
+            self._advance()
         elif self._waiting and now > self._deadline:
             self.get_logger().warning(f'step {self.world.step_index}: no command in {self.step_timeout} s '
                                       f'from robot(s) {sorted(self._waiting)}: fault policy from now on')
