@@ -8,7 +8,7 @@ from scipy.integrate import solve_ivp
 
 from rlgl_doll.schedule import Schedule
 from rlgl_player.controller import Player, PlayerParams
-from rlgl_player.nominal import (BRAKE, GO, STOP_FINISHED, brake_start_reached,
+from rlgl_player.nominal import (BRAKE, GO, RUN_OUT, STOP_FINISHED, brake_start_reached,
                                  estimated_braking_time, nominal_control)
 
 KL, KU = 0.0141, 0.2368
@@ -81,7 +81,11 @@ def test_player_brake_latch_first_time_until_next_green():
     r = P.act(8.0, (2.5, 5.0), (0.0, 0.0), False)                        # next green
     assert r.mode == GO and r.phase_k == 2
     assert P.act(70.0, (2.5, 5.0), (0.0, 2.0), False).mode == GO        # last phase
-    assert P.act(70.0, (2.5, 26.0), (0.0, 2.0), True).mode == STOP_FINISHED
+    assert P.act(70.0, (2.5, 26.0), (0.0, 2.0), True).mode == RUN_OUT       # default 'slot'
+    Pb = Player(PlayerParams(robot_id=1, accel_limit=0.3, speed_limit=2.0, eta=1.2, n_robots=1,
+                             finished_policy="brake"), sch)
+    r = Pb.act(70.0, (2.5, 26.0), (0.0, 2.0), True)
+    assert r.mode == STOP_FINISHED and r.slot is None and r.runout_stage == -1
 
 
 def test_player_params_validation():
@@ -91,3 +95,12 @@ def test_player_params_validation():
         PlayerParams(robot_id=1, accel_limit=0.3, speed_limit=2.0, eta=1.0, kappa_low=0.3)
     with pytest.raises(ValueError, match="accel_limit"):
         PlayerParams(robot_id=1, accel_limit=0.0, speed_limit=2.0, eta=1.0)
+    with pytest.raises(ValueError, match="finished_policy"):
+        PlayerParams(robot_id=1, accel_limit=0.3, speed_limit=2.0, eta=1.0, finished_policy="x")
+    with pytest.raises(ValueError, match="PlayerParams.slot_columns = 6"):
+        PlayerParams(robot_id=1, accel_limit=0.3, speed_limit=2.0, eta=1.0, slot_columns=6)
+    with pytest.raises(ValueError, match="control_period"):
+        PlayerParams(robot_id=1, accel_limit=0.3, speed_limit=2.0, eta=1.0, control_period=0)
+    # the slot geometry matters only for the 'slot' policy
+    PlayerParams(robot_id=1, accel_limit=0.3, speed_limit=2.0, eta=1.0, slot_columns=6,
+                 finished_policy="brake")

@@ -11,10 +11,28 @@ Modes
   sample of phase k at which eq:stop-time holds (``t_r_k - t <= eta_i t_hat_i``), latched
   until the next green; the red part of a phase is always BRAKE.  In the last phase
   (``t_r = inf``) the rule never fires.
-- STOP_FINISHED: a robot that has crossed the finish line (the world says
-  ``finished=True``) brakes to rest on both axes with the brake law, under the same QP
-  constraints.  (The paper does not say; going on at ``u_y = U_i`` would run it into the
-  far wall at a speed the gamma = 5 ECBF cannot stop within ``U_i``.)
+- FINISHED robots (the world says ``finished=True``; the paper does not say what they do:
+  going on at ``u_y = U_i`` would run them into the far wall at a speed the gamma = 5 ECBF
+  cannot stop within ``U_i``), by ``PlayerParams.finished_policy``:
+
+  * ``'slot'`` (default), mode RUN_OUT: the robot runs out to a parking slot of
+    ``nominal.slot_grid`` and parks there, staying a neighbour of everyone.  Stages,
+    latched in order: RUNOUT_GO (``u_y = U_i``) until ``nominal.runout_brake_reached``
+    (the kappa_low braking distance plus two control periods of travel reaches the slot's
+    y), then RUNOUT_BRAKE (the brake law on y) until ``|v_y| < CREEP_SPEED``, then
+    RUNOUT_CREEP (PD to the slot's y); ``u_x`` is a PD to the slot's column throughout.
+    The slot is chosen DECENTRALIZED from public observations only: every ``act`` records
+    the robots seen FINISHED (itself from ``finished``, the others from
+    ``Neighbours.finished``) the first time they are seen so, with ``t`` and their x then;
+    ``nominal.assign_slots`` orders them by ``(t, id)`` and gives each the free column of
+    its row nearest to its x.  Every player sees the same states, so all compute the same
+    assignment (a player must see every state from the first finish on: one started later,
+    or ``reset``, would miss earlier finishers).
+  * ``'brake'``, mode STOP_FINISHED: brake to rest on both axes with the brake law right
+    after the line (the crowd it forms there is hit by later arrivals: infeasible QPs and
+    negative barriers in the paper scenario).
+
+  All of them under the same QP constraints.
 
 Neighbour filter
 ----------------
@@ -35,12 +53,16 @@ import numpy as np
 from rlgl_doll.schedule import Schedule
 
 from .barriers import pair_rows, playground_rows, velocity_rows
-from .nominal import (BRAKE, GO, STOP_FINISHED, brake_start_reached,
-                      estimated_braking_time, nominal_control)
+from .nominal import (BRAKE, CREEP_SPEED, GO, RUN_OUT, RUNOUT_BRAKE, RUNOUT_CREEP,
+                      RUNOUT_GO, STOP_FINISHED, assign_slots, brake_start_reached,
+                      estimated_braking_time, nominal_control, runout_brake_reached,
+                      runout_control, slot_grid)
 from .qp import QPResult, SafetyQP
 
 __all__ = ["PlayerParams", "Neighbours", "ControlResult", "Player", "GO", "BRAKE",
-           "STOP_FINISHED"]
+           "STOP_FINISHED", "RUN_OUT", "FINISHED_POLICIES"]
+
+FINISHED_POLICIES = ("slot", "brake")
 
 
 @dataclass(frozen=True)
@@ -50,7 +72,11 @@ class PlayerParams:
     accel_limit = U_i, speed_limit = V_i, eta = eta_i (>= 1), radius = r0, d0 = collision
     distance, k_gain = k_i, gamma_* = gamma_i,1/2/3, kappa_low/kappa_up = friction bounds,
     width = L_x, length = L_y, finish_y = G_y, brake_law 'sign' | 'tanh', tanh_eps = eps,
-    n_robots = N (sizes the QP for N-1 neighbour rows).
+    n_robots = N (sizes the QP for N-1 neighbour rows; also the number of parking slots
+    needed).  Finished robots: finished_policy 'slot' | 'brake'; for 'slot' the slot
+    geometry runout_margin, slot_columns, slot_row_pitch (``nominal.slot_grid``) and
+    control_period = the player's sampling period (s), used only by the run-out's brake
+    rule (two periods of look-ahead).
     """
 
     robot_id: int
@@ -71,17 +97,22 @@ class PlayerParams:
     brake_law: str = "tanh"
     tanh_eps: float = 100.0
     n_robots: int = 22
+    finished_policy: str = "slot"
+    runout_margin: float = 0.3
+    slot_columns: int = 5
+    slot_row_pitch: float = 1.2
+    control_period: float = 0.01
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            if f.name in ("brake_law",):
+            if f.name in ("brake_law", "finished_policy"):
                 continue
             val = getattr(self, f.name)
             if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
                 raise ValueError(f"PlayerParams.{f.name} = {val!r}: must be a finite number")
         positive = ("accel_limit", "speed_limit", "radius", "d0", "k_gain", "gamma_playground",
                     "gamma_collision", "gamma_velocity", "kappa_up", "width", "length",
-                    "tanh_eps")
+                    "tanh_eps", "control_period")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"PlayerParams.{name} = {getattr(self, name)!r}: must be > 0")
@@ -94,34 +125,57 @@ class PlayerParams:
             raise ValueError(f"PlayerParams.brake_law = {self.brake_law!r}: 'sign' or 'tanh'")
         if int(self.n_robots) != self.n_robots or self.n_robots < 1:
             raise ValueError(f"PlayerParams.n_robots = {self.n_robots!r}: integer >= 1")
+        if self.finished_policy not in FINISHED_POLICIES:
+            raise ValueError(f"PlayerParams.finished_policy = {self.finished_policy!r}: "
+                             f"'slot' or 'brake'")
+        if self.finished_policy == "slot":
+            try:
+                self.slot_grid()
+            except ValueError as exc:
+                raise ValueError(f"PlayerParams.{exc}") from None
+
+    def slot_grid(self):
+        """The parking slots (``nominal.slot_grid``) of these parameters."""
+        return slot_grid(self.width, self.length, self.finish_y, self.radius, self.d0,
+                         int(self.n_robots), self.runout_margin, self.slot_columns,
+                         self.slot_row_pitch)
 
 
 @dataclass
 class Neighbours:
     """The other robots as robot i sees them: ids (n,), positions (n,2), velocities (n,2),
-    accel_limits (n,) = U_j, obstacle (n,) bool (eliminated robots: static obstacles)."""
+    accel_limits (n,) = U_j, obstacle (n,) bool (eliminated robots: static obstacles),
+    finished (n,) bool (status FINISHED; default all False; feeds the slot assignment
+    only, finished robots stay ordinary pair neighbours)."""
 
     ids: np.ndarray
     positions: np.ndarray
     velocities: np.ndarray
     accel_limits: np.ndarray
     obstacle: np.ndarray
+    finished: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.finished is None:
+            self.finished = np.zeros(len(self.ids), dtype=bool)
 
     @classmethod
     def empty(cls) -> "Neighbours":
         return cls(np.zeros(0, dtype=int), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0),
-                   np.zeros(0, dtype=bool))
+                   np.zeros(0, dtype=bool), np.zeros(0, dtype=bool))
 
 
 @dataclass
 class ControlResult:
     """Everything one ``act`` produced.
 
-    u: applied input (2,); u_nominal (2,); mode GO/BRAKE/STOP_FINISHED; phase_k, green: the
+    u: applied input (2,); u_nominal (2,); mode GO/BRAKE/STOP_FINISHED/RUN_OUT; phase_k, green: the
     schedule phase acted on; t_hat: estimated braking time (eq:est-braking); qp: QPResult
     (status, applied, iterations, solve_time, ...); h1 (h1_x, h1_y), h3 (h3_x, h3_y);
     pair_ids, pair_h (h_ij,2 or h_ij,4 per neighbour), pair_obstacle (bool); h2_min
-    (over non-obstacle neighbours, inf if none), h4_min (over obstacles, inf if none).
+    (over non-obstacle neighbours, inf if none), h4_min (over obstacles, inf if none);
+    slot: the parking slot (``nominal.Slot``) in RUN_OUT, else None; runout_stage:
+    RUNOUT_GO/BRAKE/CREEP in RUN_OUT, else -1.
     """
 
     u: np.ndarray
@@ -138,6 +192,8 @@ class ControlResult:
     pair_obstacle: np.ndarray
     h2_min: float
     h4_min: float
+    slot: object = None
+    runout_stage: int = -1
 
     @property
     def status(self) -> int:
@@ -145,7 +201,8 @@ class ControlResult:
 
 
 class Player:
-    """Controller of one robot; holds the brake latch and the persistent SafetyQP."""
+    """Controller of one robot; holds the brake latch, the run-out latches, the finish
+    record (for the slot assignment) and the persistent SafetyQP."""
 
     def __init__(self, params: PlayerParams, schedule: Schedule, qp_settings: dict | None = None):
         self.params = params
@@ -156,9 +213,32 @@ class Player:
         n = 4 + max(int(params.n_robots) - 1, 0)
         self._A = np.zeros((n, 2))
         self._b = np.full(n, np.inf)
+        self._grid = params.slot_grid() if params.finished_policy == "slot" else None
+        self.reset()
 
     def reset(self) -> None:
         self._latched_phase = 0
+        self.finish_record: dict[int, tuple[float, float]] = {}  # id -> (t first seen, x)
+        self.slot = None
+        self.runout_stage = RUNOUT_GO
+
+    def observe_finished(self, t: float, position, finished: bool,
+                         neighbours: Neighbours) -> None:
+        """Record the robots seen FINISHED for the first time at ``t`` (with their x)."""
+        rec = self.finish_record
+        if finished and self.params.robot_id not in rec:
+            rec[int(self.params.robot_id)] = (float(t), float(position[0]))
+        fin = np.asarray(neighbours.finished, dtype=bool) & ~np.asarray(neighbours.obstacle,
+                                                                         dtype=bool)
+        for j in np.flatnonzero(fin):
+            rid = int(neighbours.ids[j])
+            if rid not in rec:
+                rec[rid] = (float(t), float(neighbours.positions[j][0]))
+
+    def slot_assignment(self) -> dict:
+        """{robot id: Slot} from this player's finish record (``nominal.assign_slots``)."""
+        return assign_slots(((t, rid, x) for rid, (t, x) in self.finish_record.items()),
+                            self._grid)
 
     def mode_at(self, t: float, velocity, finished: bool):
         """(mode, phase, t_hat): the nominal-controller mode of eq:nomin-controller."""
@@ -166,7 +246,7 @@ class Player:
         phase = self.schedule.phase_at(t)
         t_hat = estimated_braking_time(velocity, P.accel_limit, P.kappa_low)
         if finished:
-            return STOP_FINISHED, phase, t_hat
+            return (RUN_OUT if P.finished_policy == "slot" else STOP_FINISHED), phase, t_hat
         if not phase.green or self._latched_phase == phase.k:
             return BRAKE, phase, t_hat
         if brake_start_reached(t, self.schedule.red[phase.k - 1], P.eta, t_hat):
@@ -181,8 +261,13 @@ class Player:
             neighbours = Neighbours.empty()
         p = np.asarray(position, dtype=float)
         v = np.asarray(velocity, dtype=float)
+        if self._grid is not None:
+            self.observe_finished(t, p, finished, neighbours)
         mode, phase, t_hat = self.mode_at(t, v, finished)
-        u_n = nominal_control(mode, v, P.accel_limit, P.k_gain, P.brake_law, P.tanh_eps)
+        if mode == RUN_OUT:
+            u_n = self._runout_nominal(p, v)
+        else:
+            u_n = nominal_control(mode, v, P.accel_limit, P.k_gain, P.brake_law, P.tanh_eps)
 
         h1, _, a1, b1 = playground_rows(p, v, P.width, P.length, P.radius,
                                         P.gamma_playground, P.kappa_up)
@@ -213,4 +298,21 @@ class Player:
         return ControlResult(u=res.u, u_nominal=u_n, mode=mode, phase_k=phase.k,
                              green=phase.green, t_hat=t_hat, qp=res, h1=h1, h3=h3,
                              pair_ids=np.asarray(neighbours.ids), pair_h=hp,
-                             pair_obstacle=obst, h2_min=h2_min, h4_min=h4_min)
+                             pair_obstacle=obst, h2_min=h2_min, h4_min=h4_min,
+                             slot=self.slot if mode == RUN_OUT else None,
+                             runout_stage=self.runout_stage if mode == RUN_OUT else -1)
+
+    def _runout_nominal(self, p, v) -> np.ndarray:
+        """RUN_OUT: fix the slot on the first finished act, advance the latched stages, and
+        return the run-out input (``nominal.runout_control``)."""
+        P = self.params
+        if self.slot is None:
+            self.slot = self.slot_assignment()[int(P.robot_id)]
+        y_s = self.slot.y
+        if self.runout_stage == RUNOUT_GO and runout_brake_reached(
+                p[1], v[1], y_s, P.accel_limit, P.kappa_low, 2.0 * P.control_period):
+            self.runout_stage = RUNOUT_BRAKE
+        if self.runout_stage == RUNOUT_BRAKE and abs(v[1]) < CREEP_SPEED:
+            self.runout_stage = RUNOUT_CREEP
+        return runout_control(self.runout_stage, p, v, (self.slot.x, y_s), P.accel_limit,
+                              P.brake_law, P.tanh_eps)

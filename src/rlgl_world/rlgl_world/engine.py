@@ -7,8 +7,9 @@ give bit-identical arrays) and the engine for offline experiments.
 One step k (t_k = k dt):
 1. every robot that is not ELIMINATED acts on the state at t_k: its own position and
    velocity, ``finished`` = status FINISHED, and all other robots as ``Neighbours``
-   (PLAYING and FINISHED ones as pair neighbours, ELIMINATED ones as obstacles), in id
-   order;
+   (PLAYING and FINISHED ones as pair neighbours, ELIMINATED ones as obstacles, with the
+   ``finished`` mask = status FINISHED, from which each player derives its parking slot
+   under finished_policy 'slot'), in id order;
 2. ``World.step(u)`` integrates every non-eliminated robot over [t_k, t_k + dt] with its
    true kappa (exact ZOH, ``dynamics.zoh_step``), sets t_{k+1}, runs the referee on the
    new state, freezes newly eliminated robots (v = 0).
@@ -167,7 +168,8 @@ class GameResult:
     def summary(self) -> str:
         sc = self.scenario
         lines = [f"scenario: {len(self.ids)} robots, seed {sc.seed}, dt {sc.dt} s, "
-                 f"duration {sc.duration} s, brake law {sc.brake_law}; game ended at "
+                 f"duration {sc.duration} s, brake law {sc.brake_law}, finished policy "
+                 f"{sc.finished_policy}; game ended at "
                  f"t = {self.t[self.n_steps]:.2f} s after {self.n_steps} steps"]
         el = self.eliminated()
         lines.append(f"eliminated ({len(el)}): " +
@@ -240,12 +242,14 @@ def run_game(scenario: Scenario, qp_settings: dict | None = None,
         t = world.t
         P, V, st = world.positions, world.velocities, world.status
         obstacle_all = st == ELIMINATED
+        finished_all = st == FINISHED
         u[:] = 0.0
         for i in range(N):
             if st[i] == ELIMINATED:
                 continue
             o = others[i]
-            nb = Neighbours(ids[o], P[o], V[o], world.accel_limits[o], obstacle_all[o])
+            nb = Neighbours(ids[o], P[o], V[o], world.accel_limits[o], obstacle_all[o],
+                            finished_all[o])
             r = players[i].act(t, P[i], V[i], bool(st[i] == FINISHED), nb)
             u[i] = r.u
             Un[s, i] = r.u_nominal

@@ -18,7 +18,10 @@ Rules (the paper leaves them open; these are ours):
   that is moving at a red sample is eliminated even if the same sample also finds it past
   the line; one FINISHED at an earlier sample is never checked for movement again.
 - ELIMINATED robots are frozen by the world (``v = 0``, position kept) and become static
-  obstacles for the others; FINISHED robots keep being simulated (they brake to rest).
+  obstacles for the others; FINISHED robots keep being simulated and stay neighbours of
+  everyone: what they do is the players' ``finished_policy`` (default 'slot': run out to
+  a parking slot beyond the line and stop there; 'brake': brake to rest right after the
+  line; see ``rlgl_player.controller``).
 - End of game: at ``t >= duration`` (default 80 s, the paper's last snapshot), or earlier
   once no robot is PLAYING and every FINISHED robot is at rest (``|v| <= speed_tol``).
 Pure numpy, no ROS.

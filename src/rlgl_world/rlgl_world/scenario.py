@@ -17,6 +17,13 @@ give them):
   whole number of steps; a 22-player step costs well under 10 ms of computation.
 - duration = 80 s (the paper's last snapshot), speed_tol = 0.01 m/s (see referee.py).
 - brake_law = 'tanh' with eps = 100 (the paper's Remark against chattering).
+- finished_policy = 'slot' (what a robot does past the finish line, which the paper leaves
+  open; see ``rlgl_player.controller``): it runs out to a parking slot of
+  ``rlgl_player.nominal.slot_grid`` with runout_margin = 0.3 m (slots keep h1 >= 0.3 at
+  rest), slot_columns = 5 (0.935 m apart on L_x = 5), slot_row_pitch = 1.2 m (rows from
+  y = 34.37 towards the line; 22 robots use 5 of the 7 rows that fit); validated here so
+  that every robot has a slot.  'brake' is the earlier rule (brake to rest right after
+  the line), kept for comparison.
 - Start layout ``staggered`` (default): rows alternate between 6 and 5 robots, x spacing
   s = start_spacing = 0.8 m, the 6-rows at x = 0.5 .. 4.5 (margin m = 0.5) and the 5-rows
   half a spacing off, rows start_row_pitch = 0.7 m apart from y = 0.5; robot 1 at the back
@@ -42,7 +49,8 @@ import numpy as np
 import yaml
 
 from rlgl_doll.schedule import TIME_TOL, Schedule
-from rlgl_player.controller import PlayerParams
+from rlgl_player.controller import FINISHED_POLICIES, PlayerParams
+from rlgl_player.nominal import slot_grid
 
 __all__ = ["Scenario", "RobotSpec", "start_layout"]
 
@@ -123,6 +131,10 @@ class Scenario:
     speed_tol: float = 0.01
     brake_law: str = "tanh"
     tanh_eps: float = 100.0
+    finished_policy: str = "slot"
+    runout_margin: float = 0.3
+    slot_columns: int = 5
+    slot_row_pitch: float = 1.2
     start_layout: str = "staggered"
     start_spacing: float = 0.8
     start_row_pitch: float = 0.7
@@ -160,6 +172,12 @@ class Scenario:
             raise ValueError(f"schedule = {self.schedule!r}: must be a Schedule")
         if self.brake_law not in ("sign", "tanh"):
             raise ValueError(f"brake_law = {self.brake_law!r}: must be 'sign' or 'tanh'")
+        if self.finished_policy not in FINISHED_POLICIES:
+            raise ValueError(f"finished_policy = {self.finished_policy!r}: must be 'slot' or "
+                             f"'brake'")
+        _num("runout_margin", self.runout_margin, lo=0)
+        _num("slot_columns", self.slot_columns, lo=1, integer=True)
+        _num("slot_row_pitch", self.slot_row_pitch, lo=0, lo_open=True)
         margin = 1.1 * self.radius
         if self.width <= 2 * margin:
             raise ValueError(f"width = {self.width!r}: must exceed 2.2 r0 = {2 * margin!r}")
@@ -223,6 +241,12 @@ class Scenario:
                 raise ValueError(f"start positions of robots {i + 1} and {j + 1} are "
                                  f"{dmin:g} apart: overlapping or inside d0 "
                                  f"(need >= max(2 r0, d0) = {need:g})")
+        # parking slots beyond the line for every robot (after the start layout's checks,
+        # whose errors are the more basic ones)
+        if self.finished_policy == "slot":
+            slot_grid(self.width, self.length, self.finish_y, self.radius, self.d0,
+                      int(self.n_robots), self.runout_margin, int(self.slot_columns),
+                      self.slot_row_pitch)
 
     # ------------------------------------------------------------------ derived
     def starts(self) -> np.ndarray:
@@ -271,7 +295,10 @@ class Scenario:
             gamma_velocity=self.gamma_velocity, kappa_low=self.kappa_low,
             kappa_up=self.kappa_up, width=self.width, length=self.length,
             finish_y=self.finish_y, brake_law=self.brake_law, tanh_eps=self.tanh_eps,
-            n_robots=int(self.n_robots)) for r in self.robots()]
+            n_robots=int(self.n_robots), finished_policy=self.finished_policy,
+            runout_margin=self.runout_margin, slot_columns=int(self.slot_columns),
+            slot_row_pitch=self.slot_row_pitch, control_period=self.dt)
+            for r in self.robots()]
 
     @property
     def n_steps(self) -> int:
