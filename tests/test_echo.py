@@ -97,17 +97,11 @@ def test_arrays_are_block_lists_and_nested_messages_indented():
     assert echo.message_to_yaml(schedule) == (
         'header:\n  stamp:\n    sec: 0\n    nanosec: 0\n  frame_id: \'\'\n'
         'green_times:\n- 0.0\n- 5.0\nred_times:\n- 3.0\n- .inf\n')
-    state = rlgl_msg.WorldState(step=7)
-    for i in range(2):
-        robot = rlgl_msg.RobotState(id=i, radius=0.25)
-        robot.position.x = 1.5 * i
-        state.robots.append(robot)
-    text = echo.message_to_yaml(state)
-    assert 'robots:\n- id: 0\n  position:\n    x: 0.0\n    y: 0.0\n    z: 0.0\n  velocity:\n' in text
-    assert '\n- id: 1\n  position:\n    x: 1.5\n' in text
-    parsed = yaml.safe_load(text)
-    assert list(parsed) == list(rlgl_msg.WorldState.get_fields_and_field_types())
-    assert [r['radius'] for r in parsed['robots']] == [0.25, 0.25]
+    from geometry_msgs.msg import Point32, Polygon
+    polygon = Polygon(points=[Point32(x=0.0), Point32(x=1.5, y=-2.0)])
+    text = echo.message_to_yaml(polygon)
+    assert text == 'points:\n- x: 0.0\n  y: 0.0\n  z: 0.0\n- x: 1.5\n  y: -2.0\n  z: 0.0\n'
+    assert yaml.safe_load(text) == {'points': [{'x': 0.0, 'y': 0.0, 'z': 0.0}, {'x': 1.5, 'y': -2.0, 'z': 0.0}]}
     empty = echo.message_to_yaml(rlgl_msg.Command())
     assert 'pair_ids: []\n' in empty and 'pair_is_obstacle: []\n' in empty
 

@@ -128,7 +128,7 @@ def test_bag_read_independently_with_mcap(short_bag, reference):
                 last_state = decoded
             assert schema.encoding == 'ros2msg'
     assert counts == expected_counts(reference)
-    final = np.array([(r.position.x, r.position.y) for r in last_state.robots])
+    final = np.column_stack((last_state.x, last_state.y))
     np.testing.assert_array_equal(final, reference.positions[-1])
     assert last_state.game_over
 

@@ -8,7 +8,7 @@ import pytest
 from rlgl_doll.qos import latched, reliable
 from rlgl_msgs import msg as rlgl_msg
 
-MESSAGE_TYPES = ['Light', 'Schedule', 'RobotState', 'WorldState', 'Command', 'Verdict']
+MESSAGE_TYPES = ['Light', 'Schedule', 'WorldState', 'Command', 'Verdict']
 
 _counter = itertools.count(1)
 
@@ -61,19 +61,23 @@ def test_message_round_trip_over_dds(ros, type_name):
 
 
 def test_world_state_carries_every_robot(ros):
-    sent = rlgl_msg.WorldState(step=42)
-    sent.header.stamp.sec, sent.header.stamp.nanosec = 7, 500_000_000
-    for i in range(22):
-        robot = filled(rlgl_msg.RobotState)
-        robot.id, robot.status = i, rlgl_msg.RobotState.ELIMINATED if i % 5 == 0 else rlgl_msg.RobotState.PLAYING
-        sent.robots.append(robot)
+    n = 22
+    sent = rlgl_msg.WorldState(step=42, time=0.42, id=list(range(1, n + 1)),
+                               x=[0.1 * i for i in range(n)], y=[25.0 - i for i in range(n)],
+                               vx=[-0.5 + 0.05 * i for i in range(n)], vy=[2.0 - 0.1 * i for i in range(n)],
+                               status=[rlgl_msg.WorldState.ELIMINATED if i % 5 == 0 else rlgl_msg.WorldState.PLAYING
+                                       for i in range(n)],
+                               accel_limit=[0.2 + 0.01 * i for i in range(n)], speed_limit=[1.5] * n,
+                               radius=[0.3] * n)
+    sent.header.stamp.nanosec = 420_000_000
     received = []
     publisher = ros.node('state_pub').create_publisher(rlgl_msg.WorldState, '/test/world_state', reliable())
     ros.node('state_sub').create_subscription(rlgl_msg.WorldState, '/test/world_state', received.append, reliable())
     assert ros.spin_until(lambda: publisher.get_subscription_count() > 0)
     publisher.publish(sent)
     assert ros.spin_until(lambda: received)
-    assert [r.id for r in received[0].robots] == list(range(22))
+    assert list(received[0].id) == list(range(1, n + 1))
+    assert list(received[0].status)[:6] == [1, 0, 0, 0, 0, 1]
     assert received[0] == sent
 
 

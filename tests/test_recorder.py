@@ -39,12 +39,10 @@ def stamped(message, sec, nanosec):
 
 
 def world_state(step):
-    state = stamped(rlgl_msg.WorldState(step=step), step // 10, (step % 10) * 100_000_000)
-    for i in range(3):
-        robot = rlgl_msg.RobotState(id=i, status=rlgl_msg.RobotState.PLAYING, radius=0.1 + i)
-        robot.position.x, robot.position.y = float(step), -1.5 * i
-        state.robots.append(robot)
-    return state
+    state = rlgl_msg.WorldState(step=step, id=[0, 1, 2], x=[float(step)] * 3, y=[0.0, -1.5, -3.0],
+                                vx=[0.0] * 3, vy=[0.0] * 3, status=[rlgl_msg.WorldState.PLAYING] * 3,
+                                accel_limit=[0.3] * 3, speed_limit=[1.5] * 3, radius=[0.1, 1.1, 2.1])
+    return stamped(state, step // 10, (step % 10) * 100_000_000)
 
 
 def command(step):
@@ -195,7 +193,7 @@ def test_hashes_of_rosbags_equal_the_ones_rosidl_generated():
     store = bag_types.jazzy_typestore()
     hashes = bag_types.rosidl_type_hashes()
     assert set(hashes) >= {f'rlgl_msgs/msg/{n}' for n in
-                           ('Light', 'Schedule', 'RobotState', 'WorldState', 'Command', 'Verdict')}
+                           ('Light', 'Schedule', 'WorldState', 'Command', 'Verdict')}
     for type_name, rosidl_hash in hashes.items():
         assert rosidl_hash.startswith('RIHS01_')
         assert store.hash_rihs01(type_name) == rosidl_hash, type_name

@@ -2,6 +2,7 @@
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rlgl_doll.qos import latched
@@ -40,7 +41,7 @@ def test_replay_is_heard_message_for_message_in_order_with_sim_time(ros, small_b
     assert replay.returncode == 0, stderr
     assert [s.step for s in states] == list(recorded.steps)
     assert [s.time for s in states] == list(recorded.t)
-    assert [[[r.position.x, r.position.y] for r in s.robots] for s in states] == recorded.positions.tolist()
+    assert [np.column_stack((s.x, s.y)).tolist() for s in states] == recorded.positions.tolist()
     assert [c.clock.sec * 10**9 + c.clock.nanosec for c in clocks] == [round(t * 1e9) for t in recorded.t]
     assert list(late[0].red_times)[:2] == [7.0, 15.0]
 

@@ -9,7 +9,6 @@ find_package(std_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Light.msg"
   "msg/Schedule.msg"
-  "msg/RobotState.msg"
   "msg/WorldState.msg"
   "msg/Command.msg"
   "msg/Verdict.msg"

@@ -12,7 +12,7 @@ import numpy as np
 import rclpy
 from geometry_msgs.msg import Vector3
 from rclpy.node import Node
-from rlgl_msgs.msg import Command, Light, RobotState, WorldState
+from rlgl_msgs.msg import Command, Light, WorldState
 from rlgl_msgs.msg import Schedule as ScheduleMsg
 
 from rlgl_doll.doll_node import schedule_from_message
@@ -28,16 +28,22 @@ def namespace_of(robot_id: int) -> str:
 
 
 def neighbours_from(state: WorldState, own_id: int):
-    """(own RobotState, Neighbours of everyone else): eliminated robots are obstacles."""
-    others = [r for r in state.robots if r.id != own_id]
-    own = next((r for r in state.robots if r.id == own_id), None)
+    """(own index in the state or None, Neighbours of everyone else).
+
+    Eliminated robots are obstacles; the finished ones are marked (they pick parking slots).
+    """
+    ids = np.asarray(state.id, dtype=int)
+    own = np.flatnonzero(ids == own_id)
+    others = ids != own_id
+    status = np.asarray(state.status, dtype=np.uint8)
     neighbours = Neighbours(
-        ids=np.array([r.id for r in others], dtype=int),
-        positions=np.array([(r.position.x, r.position.y) for r in others], dtype=float).reshape(-1, 2),
-        velocities=np.array([(r.velocity.x, r.velocity.y) for r in others], dtype=float).reshape(-1, 2),
-        accel_limits=np.array([r.accel_limit for r in others], dtype=float),
-        obstacle=np.array([r.status == RobotState.ELIMINATED for r in others], dtype=bool))
-    return own, neighbours
+        ids=ids[others],
+        positions=np.column_stack((state.x, state.y))[others],
+        velocities=np.column_stack((state.vx, state.vy))[others],
+        accel_limits=np.asarray(state.accel_limit, dtype=float)[others],
+        obstacle=status[others] == WorldState.ELIMINATED,
+        finished=status[others] == WorldState.FINISHED)
+    return (int(own[0]) if own.size else None), neighbours
 
 
 def command_message(robot_id: int, state: WorldState, light: Light, result) -> Command:
@@ -101,7 +107,7 @@ class PlayerNode(Node):
             self.game_over = True
             return
         own, neighbours = neighbours_from(state, self.robot_id)
-        if own is None or own.status == RobotState.ELIMINATED:
+        if own is None or state.status[own] == WorldState.ELIMINATED:
             self._pending = None
             return
         phase = self.controller.schedule.phase_at(state.time)
@@ -109,9 +115,8 @@ class PlayerNode(Node):
         if light is None:
             return  # the doll has not announced this light yet: wait for it
         self._pending = None
-        result = self.controller.act(state.time, (own.position.x, own.position.y),
-                                     (own.velocity.x, own.velocity.y),
-                                     own.status == RobotState.FINISHED, neighbours)
+        result = self.controller.act(state.time, (state.x[own], state.y[own]), (state.vx[own], state.vy[own]),
+                                     state.status[own] == WorldState.FINISHED, neighbours)
         self._cmd_pub.publish(command_message(self.robot_id, state, light, result))
 
 

@@ -81,9 +81,9 @@ def load(bag: Path | str) -> Recording:
     if not states:
         raise ValueError(f'{bag}: no /world/state message: not an rlgl game recording')
     states.sort(key=lambda m: m.step)
-    ids = np.array([r.id for r in states[0].robots], dtype=int)
+    ids = np.array(states[0].id, dtype=int)
     steps = [m.step for m in states]
-    if len(set(steps)) != len(steps) or any(len(m.robots) != len(ids) for m in states):
+    if len(set(steps)) != len(steps) or any(list(m.id) != list(ids) for m in states):
         raise ValueError(f'{bag}: world states of more than one game (repeated steps or changing robot sets): '
                          f'was another game running on the same ROS_DOMAIN_ID?')
     S, N = len(states), len(ids)
@@ -92,9 +92,9 @@ def load(bag: Path | str) -> Recording:
         scenario=Scenario.from_yaml(scenario_yaml) if scenario_yaml else None,
         steps=np.array([m.step for m in states], dtype=np.int64),
         t=np.array([m.time for m in states]), ids=ids,
-        positions=np.array([[(r.position.x, r.position.y) for r in m.robots] for m in states]).reshape(S, N, 2),
-        velocities=np.array([[(r.velocity.x, r.velocity.y) for r in m.robots] for m in states]).reshape(S, N, 2),
-        status=np.array([[r.status for r in m.robots] for m in states], dtype=np.int8).reshape(S, N),
+        positions=np.stack([np.column_stack((m.x, m.y)) for m in states]).reshape(S, N, 2),
+        velocities=np.stack([np.column_stack((m.vx, m.vy)) for m in states]).reshape(S, N, 2),
+        status=np.array([m.status for m in states], dtype=np.int8).reshape(S, N),
         u=np.full((S, N, 2), np.nan), u_nominal=np.full((S, N, 2), np.nan),
         mode=np.full((S, N), -1, dtype=np.int8), qp_status=np.full((S, N), -1, dtype=np.int8),
         light=np.full((S, N), -1, dtype=np.int8), phase=np.full((S, N), -1, dtype=np.int32),

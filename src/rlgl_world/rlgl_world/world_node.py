@@ -12,12 +12,11 @@ import time
 
 import numpy as np
 import rclpy
-from geometry_msgs.msg import Point, Vector3
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from rlgl_msgs.msg import Command, RobotState, Verdict, WorldState
+from rlgl_msgs.msg import Command, Verdict, WorldState
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
@@ -65,8 +64,10 @@ class WorldNode(Node):
         self._cmd_subs = [self.create_subscription(Command, f'{namespace_of(int(rid))}/cmd', self._on_command,
                                                    reliable()) for rid in self.world.ids]
         self._index = {int(rid): i for i, rid in enumerate(self.world.ids)}
-        self._static = [(float(self.world.accel_limits[i]), float(spec.speed_limit), self.scenario.radius)
-                        for i, spec in enumerate(self.scenario.robots())]
+        self._ids = [int(rid) for rid in self.world.ids]
+        self._accel_limits = self.world.accel_limits.tolist()
+        self._speed_limits = [spec.speed_limit for spec in self.scenario.robots()]
+        self._radii = [float(self.scenario.radius)] * self.world.n
         self._u = np.zeros((self.world.n, 2))
         self._commands = {}
         self._waiting = set()
@@ -94,14 +95,12 @@ class WorldNode(Node):
         w = self.world
         stamp = stamp_of(w.t)
         self._clock_pub.publish(Clock(clock=stamp))
-        state = WorldState(step=w.step_index, time=w.t, game_over=self.done)
+        state = WorldState(step=w.step_index, time=w.t, game_over=self.done, id=self._ids,
+                           x=w.positions[:, 0].tolist(), y=w.positions[:, 1].tolist(),
+                           vx=w.velocities[:, 0].tolist(), vy=w.velocities[:, 1].tolist(),
+                           status=w.status.tolist(), accel_limit=self._accel_limits,
+                           speed_limit=self._speed_limits, radius=self._radii)
         state.header.stamp = stamp
-        for i, rid in enumerate(w.ids):
-            accel_limit, speed_limit, radius = self._static[i]
-            state.robots.append(RobotState(
-                id=int(rid), status=int(w.status[i]), accel_limit=accel_limit, speed_limit=speed_limit,
-                radius=radius, position=Point(x=float(w.positions[i, 0]), y=float(w.positions[i, 1])),
-                velocity=Vector3(x=float(w.velocities[i, 0]), y=float(w.velocities[i, 1]))))
         self._state_pub.publish(state)
         self.published['/world/state'] += 1
         if self._marker_every and (w.step_index % self._marker_every == 0 or self.done):
