@@ -20,6 +20,9 @@ def main(argv=None) -> int:
     if command == 'replay':
         from rlgl_world.replay import main as replay
         return replay(rest)
+    if command == 'bench':
+        from rlgl_world.bench import main as bench
+        return bench(rest)
     raise SystemExit(f'rlgl: no such command {command!r}')
 
 

@@ -240,48 +240,65 @@ def main(argv=None) -> int:
         print(f'rlgl run: {exc}', file=sys.stderr)
         return 2
 
+    try:
+        report = play_game(scenario, out_dir, args.processes, args.realtime, args.step_timeout,
+                           progress=not args.no_progress)
+    except (ValueError, OSError) as exc:
+        print(f'rlgl run: {exc}', file=sys.stderr)
+        return 2
+    except RuntimeError as exc:
+        print(f'rlgl run: {exc}', file=sys.stderr)
+        return 1
+    print(summary(report))
+    return 130 if report.interrupted else 0
+
+
+@dataclasses.dataclass
+class GameReport:
+    scenario: Scenario
+    out_dir: Path
+    wall: float  # seconds from the first step to the end
+    sim_time: float
+    steps: int
+    stats: object  # the world's GameStats
+    counts: dict  # messages recorded per topic
+    interrupted: bool
+
+
+def play_game(scenario: Scenario, out_dir: Path, processes: int = 1, realtime_factor: float = 0.0,
+              step_timeout: float = 10.0, progress: bool = False) -> GameReport:
+    """Play one game through the node graph, recorded to out_dir; Ctrl-C ends it early, bag closed."""
     with tempfile.TemporaryDirectory(prefix='rlgl-') as workdir:
-        try:
-            game = Game(scenario, out_dir, args.processes, args.realtime, args.step_timeout, Path(workdir))
-        except (ValueError, OSError) as exc:
-            print(f'rlgl run: {exc}', file=sys.stderr)
-            return 2
-        interrupted = False
+        game = Game(scenario, out_dir, processes, realtime_factor, step_timeout, Path(workdir))
+        interrupted, bar = False, None
         wall0 = time.monotonic()
-        progress = None
         try:
             game.connect()
             wall0 = time.monotonic()
-            progress = None if args.no_progress else tqdm(total=scenario.duration, unit='s', desc='sim time',
-                                                          bar_format='{l_bar}{bar}| {n:.1f}/{total:.0f} s '
-                                                                     '[{elapsed}<{remaining}{postfix}]')
-            game.play(progress)
+            if progress:
+                bar = tqdm(total=scenario.duration, unit='s', desc='sim time',
+                           bar_format='{l_bar}{bar}| {n:.1f}/{total:.0f} s [{elapsed}<{remaining}{postfix}]')
+            game.play(bar)
         except KeyboardInterrupt:
             interrupted = True
-        except RuntimeError as exc:
-            print(f'rlgl run: {exc}', file=sys.stderr)
-            game.close()
-            return 1
         finally:
-            if progress is not None:
-                progress.close()
-        wall = time.monotonic() - wall0
-        sim_t = game.world.world.t
-        game.close()
-    print(summary(game, out_dir, wall, sim_t, interrupted))
-    return 130 if interrupted else 0
+            if bar is not None:
+                bar.close()
+            wall = time.monotonic() - wall0
+            game.close()
+    return GameReport(scenario, out_dir, wall, game.world.world.t, game.world.world.step_index,
+                      game.world.stats, game.recorder.counts, interrupted)
 
 
-def summary(game: Game, out_dir: Path, wall: float, sim_t: float, interrupted: bool) -> str:
-    scenario = game.scenario
-    lines = [f"{'INTERRUPTED at' if interrupted else 'game over at'} t = {sim_t:.2f} s: "
+def summary(report: GameReport) -> str:
+    scenario = report.scenario
+    lines = [f"{'INTERRUPTED at' if report.interrupted else 'game over at'} t = {report.sim_time:.2f} s: "
              f'{scenario.n_robots} robots, seed {scenario.seed}']
-    lines += game.world.stats.lines()
-    rate = sim_t / wall if wall > 0 else float('inf')
-    lines.append(f'wall time {wall:.1f} s, real-time factor {rate:.1f}x '
-                 f'({game.world.world.step_index / max(wall, 1e-9):.0f} steps/s)')
-    counts = game.recorder.counts
-    lines.append(f'bag: {out_dir} ({sum(counts.values())} messages on {len(counts)} topics)')
+    lines += report.stats.lines()
+    rate = report.sim_time / report.wall if report.wall > 0 else float('inf')
+    lines.append(f'wall time {report.wall:.1f} s, real-time factor {rate:.1f}x '
+                 f'({report.steps / max(report.wall, 1e-9):.0f} steps/s)')
+    lines.append(f'bag: {report.out_dir} ({sum(report.counts.values())} messages on {len(report.counts)} topics)')
     return '\n'.join(lines)
 
 
