@@ -14,6 +14,7 @@ from rosgraph_msgs.msg import Clock
 from rlgl_msgs.msg import Light
 from rlgl_msgs.msg import Schedule as ScheduleMsg
 
+from rlgl_doll.entry import run_node
 from rlgl_doll.qos import latched
 from rlgl_doll.schedule import Schedule
 
@@ -68,12 +69,4 @@ class DollNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = DollNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node(DollNode, args)

@@ -16,6 +16,7 @@ from rlgl_msgs.msg import Command, Light, WorldState
 from rlgl_msgs.msg import Schedule as ScheduleMsg
 
 from rlgl_doll.doll_node import schedule_from_message
+from rlgl_doll.entry import run_node
 from rlgl_doll.qos import latched, reliable
 from rlgl_player.controller import Neighbours, Player, PlayerParams
 
@@ -71,7 +72,8 @@ class PlayerNode(Node):
                                    else rclpy.Parameter.Type.DOUBLE)
         for name, value in defaults.items():
             self.declare_parameter(name, value)
-        missing = [n for n in REQUIRED if not self.has_parameter(n) or self.get_parameter(n).value is None]
+        missing = [n for n in REQUIRED
+                   if self.get_parameter_or(n, rclpy.Parameter(n, rclpy.Parameter.Type.NOT_SET)).value is None]
         if missing:
             raise ValueError(f'{self.get_fully_qualified_name()}: parameter(s) {missing} must be set')
         self.params = PlayerParams(**{n: self.get_parameter(n).value for n in PARAMETER_NAMES})
@@ -121,12 +123,4 @@ class PlayerNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = PlayerNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node(PlayerNode, args)

@@ -21,12 +21,13 @@ from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from rlgl_doll.doll_node import stamp_of
+from rlgl_doll.entry import run_node
 from rlgl_doll.qos import latched, reliable
 from rlgl_player.player_node import namespace_of
 from rlgl_world.engine import World
 from rlgl_world.markers import game_markers
 from rlgl_world.referee import ELIMINATED
-from rlgl_world.scenario import Scenario
+from rlgl_world.scenario import load_scenario
 from rlgl_world.stats import H_FIELDS, GameStats
 
 VERDICT_DEPTH = 1000  # every verdict of a game stays available to late subscribers
@@ -47,7 +48,7 @@ class WorldNode(Node):
             raise ValueError(f'world: step_timeout = {self.step_timeout!r} must be > 0 s')
         if self.realtime_factor < 0:
             raise ValueError(f'world: realtime_factor = {self.realtime_factor!r} must be >= 0 (0: no pacing)')
-        self.scenario = Scenario.from_yaml(scenario_file) if scenario_file else Scenario()
+        self.scenario = load_scenario(scenario_file or None)
         self.world = World(self.scenario)
         self.stats = GameStats()
         self.started = self.done = False
@@ -166,16 +167,10 @@ class WorldNode(Node):
             self._advance()
 
 
+def log_summary(node: WorldNode) -> None:
+    for line in node.stats.lines():
+        node.get_logger().info(line)
+
+
 def main(args=None):
-    rclpy.init(args=args)
-    node = WorldNode()
-    try:
-        while rclpy.ok() and not node.done:
-            rclpy.spin_once(node, timeout_sec=0.1)
-        for line in node.stats.lines():
-            node.get_logger().info(line)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node(WorldNode, args, until=lambda node: node.done, after=log_summary)
