@@ -54,6 +54,7 @@ def test_doll_node_alone_latches_the_schedule(ros):
     ('rlgl_doll', 'doll', ['-p', 'green_times:=[1.0, 8.0]', '-p', 'red_times:=[7.0, 9.0]'], 't_g_1 must be 0'),
     ('rlgl_player', 'player', ['-p', 'robot_id:=1', '-p', 'accel_limit:=0.3', '-p', 'speed_limit:=1.5',
                                '-p', 'eta:=0.5'], 'eta = 0.5'),
+    ('rlgl_world', 'world', ['-p', 'step_timeout:=5'], 'step_timeout'),  # an integer where a double is due
 ])
 def test_a_node_with_bad_parameters_says_which(package, executable, ros_args, message):
     result = subprocess.run([str(INSTALL / package / 'lib' / package / executable), '--ros-args', *ros_args],

@@ -23,9 +23,25 @@ SHORT_GAME = Path(__file__).parent / 'data' / 'short_game.yaml'
 LIGHT_GREEN, LIGHT_RED = 1, 2
 
 
+LAUNCHED = []
+
+
 def launch(out, *args, **kwargs):
-    return subprocess.Popen([sys.executable, '-m', 'rlgl_world.launcher', '--no-progress', '--out', str(out), *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kwargs)
+    process = subprocess.Popen([sys.executable, '-m', 'rlgl_world.launcher', '--no-progress', '--out', str(out),
+                                *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kwargs)
+    LAUNCHED.append(process)
+    return process
+
+
+@pytest.fixture(autouse=True)
+def no_game_outlives_its_test():
+    """A game left running would be heard by the next test's nodes on the same domain."""
+    yield
+    while LAUNCHED:
+        process = LAUNCHED.pop()
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
 
 
 def play(out, *args, timeout=300):
@@ -52,14 +68,14 @@ def assert_same_game(rec, ref):
     assert rec.complete
     assert list(rec.steps) == list(range(ref.n_steps + 1))
     assert list(rec.ids) == list(ref.ids)
-    np.testing.assert_allclose(rec.positions, ref.positions, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(rec.velocities, ref.velocities, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(rec.positions, ref.positions)  # bit for bit: float64 crosses CDR exactly
+    np.testing.assert_array_equal(rec.velocities, ref.velocities)
     assert (rec.status == ref.status).all()
     assert [(v['step'], v['id'], v['kind']) for v in rec.verdicts] == \
         sorted((v.step, v.robot_id, v.kind) for v in ref.verdicts)
     acted = ref.qp_status >= 0
     assert (rec.qp_status[:-1] == ref.qp_status).all()
-    np.testing.assert_allclose(rec.u[:-1][acted], ref.u[acted], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(rec.u[:-1][acted], ref.u[acted])
 
 
 def test_node_graph_game_equals_the_in_process_reference(short_bag, reference):
@@ -237,21 +253,59 @@ def test_markers_show_walls_finish_line_by_light_and_robots_by_status(short_bag,
     assert {green for _, green in colours} == {True, False}
 
 
-def test_a_second_game_on_the_same_domain_is_refused(tmp_path):
-    """Two games on one ROS domain would cross-talk (each world would hear the other's players)."""
-    first = launch(tmp_path / 'first', '--robots', '2', '--realtime', '1')
-    try:
-        deadline = time.monotonic() + 60
-        while not any((tmp_path / 'first').glob('*.mcap')):
-            assert time.monotonic() < deadline and first.poll() is None
-            time.sleep(0.2)
-        time.sleep(1.0)
-        second = subprocess.run([sys.executable, '-m', 'rlgl_world.launcher', '--robots', '2', '--no-progress',
-                                 '--out', str(tmp_path / 'second')], capture_output=True, text=True, timeout=120)
-        assert second.returncode == 1
+def game_lines(stdout):
+    """The summary lines that describe the game itself (no wall-clock times, not the bag)."""
+    return [line.split('; solver time')[0] for line in stdout.splitlines()
+            if not line.startswith(('wall time', 'bag:'))]
+
+
+def test_a_game_is_not_steered_by_another_on_the_same_domain(tmp_path):
+    """Two games on one ROS domain: the newcomer is refused when it notices the other in
+    time, and even when it does not, neither game's world or players act on the other's
+    messages (game_id): the first game ends exactly as it does alone."""
+    args = ('--scenario', str(SHORT_GAME), '--realtime', '4')
+    alone = play(tmp_path / 'alone', *args)
+    first = launch(tmp_path / 'first', *args)
+    deadline = time.monotonic() + 60
+    while not any((tmp_path / 'first').glob('*.mcap')) or \
+            next((tmp_path / 'first').glob('*.mcap')).stat().st_size < 10_000:  # the first game plays
+        assert time.monotonic() < deadline and first.poll() is None
+        time.sleep(0.2)
+    second = subprocess.run([sys.executable, '-m', 'rlgl_world.launcher', '--scenario', str(SHORT_GAME),
+                             '--no-progress', '--out', str(tmp_path / 'second')],
+                            capture_output=True, text=True, timeout=120)
+    stdout, stderr = first.communicate(timeout=120)
+    assert first.returncode == 0, stderr
+    assert game_lines(stdout) == game_lines(alone)
+    if second.returncode == 1:
         assert 'another game is running on ROS_DOMAIN_ID=' in second.stderr
-    finally:
-        first.send_signal(signal.SIGINT)
-        first.communicate(timeout=60)
-    assert first.returncode == 130
-    assert recording.load(tmp_path / 'first').complete
+    else:
+        assert second.returncode == 0, second.stderr
+        assert game_lines(second.stdout) == game_lines(alone)
+
+
+def test_worker_processes_end_when_the_launcher_is_killed(tmp_path):
+    """An orphaned player process would answer the next game's world on the domain."""
+    out = tmp_path / 'bag'
+    process = launch(out, '--robots', '4', '--processes', '2', '--realtime', '1')
+    deadline = time.monotonic() + 60
+    workers = []
+    while not workers:
+        assert time.monotonic() < deadline and process.poll() is None, 'the game did not start'
+        found = subprocess.run(['pgrep', '-P', str(process.pid), '-f', 'launcher --worker'],
+                               capture_output=True, text=True)
+        workers = [int(p) for p in found.stdout.split()]
+        time.sleep(0.2)
+    process.kill()
+    process.communicate(timeout=30)
+    deadline = time.monotonic() + 20
+    while any(Path(f'/proc/{pid}').exists() and 'zombie' not in _state(pid) for pid in workers):
+        assert time.monotonic() < deadline, f'worker processes {workers} outlived their launcher'
+        time.sleep(0.2)
+
+
+def _state(pid):
+    try:
+        return Path(f'/proc/{pid}/status').read_text().lower()
+    except OSError:
+        return 'zombie'

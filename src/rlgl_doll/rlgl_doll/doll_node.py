@@ -55,9 +55,14 @@ class DollNode(Node):
         # Reliable, so that no phase change can be skipped by a lost clock tick.
         self.create_subscription(Clock, '/clock', self._on_clock,
                                  QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        # The light in force at the start, latched: step 0 must not depend on the first
+        # /clock reaching the doll.
+        self._announce(0.0)
 
     def _on_clock(self, msg: Clock) -> None:
-        t = msg.clock.sec + msg.clock.nanosec * 1e-9
+        self._announce(msg.clock.sec + msg.clock.nanosec * 1e-9)
+
+    def _announce(self, t: float) -> None:
         light = light_message(self.schedule, t)
         key = (light.phase, light.state)
         if key != self._last:

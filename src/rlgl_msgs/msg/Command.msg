@@ -12,6 +12,8 @@ uint8 QP_INFEASIBLE=2
 # stamp: the simulation time t_k of the world state this command answers.
 std_msgs/Header header
 uint16 id
+# The game_id of the WorldState this command answers.
+uint32 game_id
 # The world step k this command is for.
 uint64 step
 # The light the player acted on (Light.GREEN or Light.RED) and its phase k.

@@ -10,6 +10,9 @@ uint8 FINISHED=2
 
 # stamp: simulation time t_k = step * control period.
 std_msgs/Header header
+# Drawn at random by each world: players answer, and worlds accept, only their own game's
+# messages, so two games on one ROS domain cannot steer each other.
+uint32 game_id
 uint64 step
 # t_k in seconds exactly as the world computed it (step * control period); header.stamp
 # is the same time rounded to nanoseconds. Controllers use this one, so that a game played

@@ -34,6 +34,10 @@ def neighbours_from(state: WorldState, own_id: int):
     Eliminated robots are obstacles; the finished ones are marked (they pick parking slots).
     """
     ids = np.asarray(state.id, dtype=int)
+    columns = (state.x, state.y, state.vx, state.vy, state.status, state.accel_limit)
+    if any(len(column) != len(ids) for column in columns):
+        raise ValueError(f'world state {state.step}: arrays of different lengths '
+                         f'{[len(ids)] + [len(c) for c in columns]}')
     own = np.flatnonzero(ids == own_id)
     others = ids != own_id
     status = np.asarray(state.status, dtype=np.uint8)
@@ -49,7 +53,7 @@ def neighbours_from(state: WorldState, own_id: int):
 
 def command_message(robot_id: int, state: WorldState, light: Light, result) -> Command:
     """The Command for one ControlResult of the core, with its diagnostics."""
-    cmd = Command(id=robot_id, step=state.step, light=light.state, phase=light.phase,
+    cmd = Command(id=robot_id, game_id=state.game_id, step=state.step, light=light.state, phase=light.phase,
                   u=Vector3(x=float(result.u[0]), y=float(result.u[1])),
                   u_nominal=Vector3(x=float(result.u_nominal[0]), y=float(result.u_nominal[1])),
                   mode=int(result.mode), qp_status=int(result.qp.status),
@@ -77,6 +81,8 @@ class PlayerNode(Node):
         if missing:
             raise ValueError(f'{self.get_fully_qualified_name()}: parameter(s) {missing} must be set')
         self.params = PlayerParams(**{n: self.get_parameter(n).value for n in PARAMETER_NAMES})
+        # The game to play (WorldState.game_id); 0: the first one heard.
+        self.game_id = self.declare_parameter('game_id', 0).value
         self.robot_id = self.params.robot_id
         self.controller = None
         self.game_over = False
@@ -97,6 +103,10 @@ class PlayerNode(Node):
         self._try_act()
 
     def _on_state(self, msg: WorldState) -> None:
+        if self.game_id == 0:
+            self.game_id = msg.game_id
+        if msg.game_id != self.game_id:
+            return  # another game on the same ROS domain
         self._pending = msg
         self._try_act()
 
@@ -108,7 +118,12 @@ class PlayerNode(Node):
             self._pending = None
             self.game_over = True
             return
-        own, neighbours = neighbours_from(state, self.robot_id)
+        try:
+            own, neighbours = neighbours_from(state, self.robot_id)
+        except ValueError as exc:
+            self.get_logger().error(f'ignoring a malformed world state: {exc}')
+            self._pending = None
+            return
         if own is None or state.status[own] == WorldState.ELIMINATED:
             self._pending = None
             return

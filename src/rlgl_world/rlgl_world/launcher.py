@@ -36,7 +36,7 @@ from rlgl_world.referee import ELIMINATED, FINISHED, PLAYING
 from rlgl_world.scenario import Scenario, load_scenario
 
 CONNECT_TIMEOUT = 60.0  # wall seconds for every node to discover every other one
-SETTLE_TIME = 1.0  # wall seconds after connecting in which another game on the domain must show up
+SETTLE_TIME = 1.0  # wall seconds after connecting in which another game on the domain may show up
 
 
 def parameters_file(scenario: Scenario, scenario_path: Path, step_timeout: float,
@@ -55,6 +55,13 @@ def parameters_file(scenario: Scenario, scenario_path: Path, step_timeout: float
         params[f'{namespace_of(player.robot_id)}/player'] = {
             'ros__parameters': {**sim_time, **dataclasses.asdict(player)}}
     return params
+
+
+def handle_stop_signals() -> None:
+    """Ctrl-C and SIGTERM end the game cleanly, bag closed, also when SIGINT came in ignored
+    (a shell without job control starts background jobs that way)."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
 
 
 def game_topics(scenario: Scenario) -> list:
@@ -79,7 +86,9 @@ def split_players(ids, processes: int) -> list[list[int]]:
 
 
 def run_worker(player_ids: list[int], params_file: str) -> int:
-    """A process that runs some of the players until the game is over (or it is interrupted)."""
+    """A process that runs some of the players until the game is over, it is interrupted,
+    or the launcher that started it is gone (an orphan would answer the next game's world)."""
+    launcher = os.getppid()
     context = Context()
     rclpy.init(args=['--ros-args', '--params-file', params_file], context=context)
     executor = EventsExecutor(context=context)
@@ -88,7 +97,7 @@ def run_worker(player_ids: list[int], params_file: str) -> int:
         executor.add_node(node)
     try:
         # spin_once in a loop: EventsExecutor.spin() (rclpy 7.1.6) served none of the callbacks here.
-        while context.ok() and not all(node.game_over for node in nodes):
+        while context.ok() and not all(node.game_over for node in nodes) and os.getppid() == launcher:
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
@@ -140,8 +149,10 @@ class Game:
         return all(self.recorder_node.count_publishers(t.name) > 0 for t in self.topics)
 
     def other_game_running(self) -> bool:
-        """Another world publishes game state on this ROS domain: the two games would cross-talk."""
-        return self.recorder_node.count_publishers('/world/state') > 1
+        """Another game on this ROS domain: a second world, or commands of another game heard.
+
+        Games do not steer each other (game_id), but they would share every topic and bag."""
+        return self.recorder_node.count_publishers('/world/state') > 1 or self.world.foreign_commands > 0
 
     def connect(self, timeout: float = CONNECT_TIMEOUT) -> None:
         deadline = time.monotonic() + timeout
@@ -149,8 +160,8 @@ class Game:
         while settled is None or time.monotonic() < settled + SETTLE_TIME:
             if self.other_game_running():
                 domain = os.environ.get('ROS_DOMAIN_ID', '0')
-                raise RuntimeError(f'another game is running on ROS_DOMAIN_ID={domain} (a second /world/state '
-                                   f'publisher): run this one with another ROS_DOMAIN_ID')
+                raise RuntimeError(f'another game is running on ROS_DOMAIN_ID={domain}: '
+                                   f'run this one with another ROS_DOMAIN_ID')
             if settled is None and self.world.players_connected() and self.recorder_connected():
                 settled = time.monotonic()
             if time.monotonic() > deadline:
@@ -224,6 +235,7 @@ def main(argv=None) -> int:
     parser.add_argument('--no-progress', action='store_true', help='no progress bar')
     parser.add_argument('--worker', nargs=2, metavar=('IDS', 'PARAMS_FILE'), help=argparse.SUPPRESS)
     args = parser.parse_args(remove_ros_args(sys.argv)[1:] if argv is None else argv)
+    handle_stop_signals()
     if args.worker:
         return run_worker([int(i) for i in args.worker[0].split(',')], args.worker[1])
     try:

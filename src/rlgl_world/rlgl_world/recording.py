@@ -82,9 +82,10 @@ def load(bag: Path | str) -> Recording:
         raise ValueError(f'{bag}: no /world/state message: not an rlgl game recording')
     states.sort(key=lambda m: m.step)
     ids = np.array(states[0].id, dtype=int)
+    games = sorted({m.game_id for m in states})
     steps = [m.step for m in states]
-    if len(set(steps)) != len(steps) or any(list(m.id) != list(ids) for m in states):
-        raise ValueError(f'{bag}: world states of more than one game (repeated steps or changing robot sets): '
+    if len(games) > 1 or len(set(steps)) != len(steps) or any(list(m.id) != list(ids) for m in states):
+        raise ValueError(f'{bag}: world states of more than one game (game ids {games}): '
                          f'was another game running on the same ROS_DOMAIN_ID?')
     S, N = len(states), len(ids)
     rec = Recording(

@@ -15,6 +15,7 @@ import rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from rlgl_world.bag_types import iter_raw_messages, recorded_topics
+from rlgl_world.launcher import handle_stop_signals
 from rlgl_world.recorder import message_class
 
 
@@ -34,10 +35,12 @@ def main(argv=None) -> int:
     parser.add_argument('--rate', type=float, default=1.0, help='times simulation time (default 1; 0: as fast as possible)')
     parser.add_argument('--delay', type=float, default=1.0, help='wall seconds to wait for subscribers first (default 1)')
     args = parser.parse_args(argv)
+    handle_stop_signals()
     bag = Path(args.bag)
-    if args.rate < 0:
-        print(f'rlgl replay: --rate {args.rate}: must be >= 0', file=sys.stderr)
-        return 2
+    for name in ('rate', 'delay'):
+        if getattr(args, name) < 0:
+            print(f'rlgl replay: --{name} {getattr(args, name)}: must be >= 0', file=sys.stderr)
+            return 2
     try:
         topics = recorded_topics(bag)
         messages = sorted(iter_raw_messages(bag), key=lambda m: m.timestamp)

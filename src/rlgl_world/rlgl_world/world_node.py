@@ -8,6 +8,9 @@ the referee, publish the verdicts; go to step k+1. Nothing runs on timers in sim
 time, so a game is deterministic and runs as fast as the machine allows, unless
 `realtime_factor` paces it against the wall clock.
 """
+import functools
+import math
+import secrets
 import time
 
 import numpy as np
@@ -49,6 +52,8 @@ class WorldNode(Node):
         if self.realtime_factor < 0:
             raise ValueError(f'world: realtime_factor = {self.realtime_factor!r} must be >= 0 (0: no pacing)')
         self.scenario = load_scenario(scenario_file or None)
+        self.game_id = self.declare_parameter('game_id', 0).value or secrets.randbits(32) or 1
+        self.foreign_commands = 0  # commands of another game heard on this domain
         self.world = World(self.scenario)
         self.stats = GameStats()
         self.started = self.done = False
@@ -62,7 +67,8 @@ class WorldNode(Node):
         self._scenario_pub = self.create_publisher(String, '/world/scenario', latched())
         self._marker_pub = self.create_publisher(MarkerArray, '/world/markers', reliable())
         self._marker_every = max(1, round(self.marker_period / self.scenario.dt)) if self.marker_period > 0 else 0
-        self._cmd_subs = [self.create_subscription(Command, f'{namespace_of(int(rid))}/cmd', self._on_command,
+        self._cmd_subs = [self.create_subscription(Command, f'{namespace_of(int(rid))}/cmd',
+                                                   functools.partial(self._on_command, int(rid)),
                                                    reliable()) for rid in self.world.ids]
         self._index = {int(rid): i for i, rid in enumerate(self.world.ids)}
         self._ids = [int(rid) for rid in self.world.ids]
@@ -79,8 +85,9 @@ class WorldNode(Node):
 
     # -- readiness -------------------------------------------------------------------
     def players_connected(self) -> bool:
-        """Every player's command topic has a publisher, and every player hears the state."""
-        return (all(sub.get_publisher_count() > 0 for sub in self._cmd_subs)
+        """The doll is up, every player's command topic has a publisher, every player hears the state."""
+        return (self.count_publishers('/doll/light') > 0
+                and all(sub.get_publisher_count() > 0 for sub in self._cmd_subs)
                 and self._state_pub.get_subscription_count() >= self.world.n + self.extra_state_subscribers)
 
     def start(self) -> None:
@@ -96,7 +103,7 @@ class WorldNode(Node):
         w = self.world
         stamp = stamp_of(w.t)
         self._clock_pub.publish(Clock(clock=stamp))
-        state = WorldState(step=w.step_index, time=w.t, game_over=self.done, id=self._ids,
+        state = WorldState(game_id=self.game_id, step=w.step_index, time=w.t, game_over=self.done, id=self._ids,
                            x=w.positions[:, 0].tolist(), y=w.positions[:, 1].tolist(),
                            vx=w.velocities[:, 0].tolist(), vy=w.velocities[:, 1].tolist(),
                            status=w.status.tolist(), accel_limit=self._accel_limits,
@@ -117,12 +124,24 @@ class WorldNode(Node):
         self._deadline = time.monotonic() + self.step_timeout
         # Nobody to wait for (every live robot faulted): _tick advances, not a recursion per step.
 
-    def _on_command(self, msg: Command) -> None:
-        if self.done or msg.step != self.world.step_index or msg.id not in self._waiting:
+    def _on_command(self, robot_id: int, msg: Command) -> None:
+        """A command on /player_NN/cmd drives robot NN only, whatever id it claims."""
+        if msg.game_id != self.game_id:
+            self.foreign_commands += 1
+            if self.foreign_commands == 1:
+                self.get_logger().error(f'commands of another game (game_id {msg.game_id}) on this ROS domain: '
+                                        f'ignored; give each game its own ROS_DOMAIN_ID')
+            return
+        if self.done or msg.step != self.world.step_index or robot_id not in self._waiting:
             return  # an answer to a step already closed (late after a fault), or to the final state
-        self._waiting.discard(msg.id)
-        self._u[self._index[msg.id]] = (msg.u.x, msg.u.y)
-        self._commands[msg.id] = msg
+        if msg.id != robot_id or not (math.isfinite(msg.u.x) and math.isfinite(msg.u.y)):
+            self.get_logger().error(f'step {msg.step}: refusing the command on {namespace_of(robot_id)}/cmd '
+                                    f'(id {msg.id}, u = ({msg.u.x}, {msg.u.y})): fault policy from now on')
+            self._newly_faulted.add(robot_id)
+        else:
+            self._u[self._index[robot_id]] = (msg.u.x, msg.u.y)
+            self._commands[robot_id] = msg
+        self._waiting.discard(robot_id)
         if not self._waiting:
             self._advance()
 
@@ -163,7 +182,7 @@ class WorldNode(Node):
         elif self._waiting and now > self._deadline:
             self.get_logger().warning(f'step {self.world.step_index}: no command in {self.step_timeout} s '
                                       f'from robot(s) {sorted(self._waiting)}: fault policy from now on')
-            self._newly_faulted = set(self._waiting)
+            self._newly_faulted |= self._waiting
             self._advance()
 
 

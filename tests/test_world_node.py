@@ -1,0 +1,59 @@
+"""The world node's shell on its own: what it does with commands that are wrong."""
+import math
+
+import pytest
+from geometry_msgs.msg import Vector3
+from rclpy.parameter import Parameter
+from rlgl_msgs.msg import Command, Verdict
+from rlgl_world.referee import VERDICT_FAULT
+from rlgl_world.scenario import Scenario
+
+
+@pytest.fixture
+def world(ros, tmp_path):
+    from rlgl_world.world_node import WorldNode
+    scenario_file = tmp_path / 'scenario.yaml'
+    Scenario(n_robots=2, duration=1.0).to_yaml(scenario_file)
+    node = WorldNode(context=ros.context, parameter_overrides=[
+        Parameter('scenario_file', value=str(scenario_file)), Parameter('autostart', value=False),
+        Parameter('game_id', value=GAME)])
+    ros.nodes.append(node)
+    node.start()  # publishes step 0 and waits for robots 1 and 2
+    return node
+
+
+GAME = 7
+
+
+def command(robot_id, step, ux=0.0, uy=0.1, game_id=GAME):
+    return Command(id=robot_id, game_id=game_id, step=step, u=Vector3(x=ux, y=uy))
+
+
+def test_good_commands_advance_the_world(world):
+    world._on_command(1, command(1, 0))
+    world._on_command(2, command(2, 0))
+    assert world.world.step_index == 1 and not world.world.faulted
+
+
+@pytest.mark.parametrize('bad', [command(1, 0, ux=math.nan), command(1, 0, uy=math.inf), command(2, 0)],
+                         ids=['nan', 'inf', 'id of another robot'])
+def test_a_bad_command_is_refused_and_its_robot_faulted(world, bad):
+    world._on_command(1, bad)  # arrives on /player_01/cmd
+    world._on_command(2, command(2, 0))
+    assert world.world.step_index == 1
+    assert world.world.faulted == {1}
+    assert all(math.isfinite(v) for v in world.world.positions.ravel())
+    assert world.published['/world/verdicts'] == 1
+    assert world.stats.faults == [(1, 0.0)]
+
+
+def test_a_command_for_another_step_is_ignored(world):
+    world._on_command(1, command(1, 5))
+    assert world.world.step_index == 0 and world._waiting == {1, 2}
+    assert Verdict.FAULT == VERDICT_FAULT
+
+
+def test_a_command_of_another_game_is_ignored_and_counted(world):
+    world._on_command(1, command(1, 0, game_id=GAME + 1))
+    assert world._waiting == {1, 2} and world.foreign_commands == 1
+    assert not world.world.faulted
