@@ -30,9 +30,10 @@ def test_short_game_hard_constraints_when_solved(short_game):
     assert solved.sum() > 0.9 * (g.qp_status >= 0).sum()
     assert np.nanmax(np.where(solved, g.max_violation, np.nan)) <= 1e-5
     assert np.all(np.abs(g.u) <= np.array([r.accel_limit for r in g.scenario.robots()])[None, :, None])
-    if np.all(g.qp_status[g.qp_status >= 0] == SOLVED):
-        # every QP solved: the certificates held on every sample (sampled-data slack 1e-3)
-        assert np.nanmin(g.h) >= -1e-3
+    # This game is chosen so that every QP is solved; then the certificates must hold on
+    # every sample (sampled-data slack 1e-3).
+    assert np.all(g.qp_status[g.qp_status >= 0] == SOLVED)
+    assert np.nanmin(g.h) >= -1e-3
     # robots moved forward, and nobody was moving at a red sample without being eliminated
     assert np.all(g.positions[-1, :, 1] > g.positions[0, :, 1] + 1.0)
     for s in np.flatnonzero(~np.array([g.scenario.schedule.phase_at(t).green for t in g.t])):
