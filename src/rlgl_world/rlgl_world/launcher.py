@@ -12,6 +12,7 @@ Ctrl-C ends the game early and still closes the bag.
 from __future__ import annotations
 
 import argparse
+import ctypes
 import dataclasses
 import datetime
 import os
@@ -64,6 +65,17 @@ def handle_stop_signals() -> None:
     signal.signal(signal.SIGTERM, signal.default_int_handler)
 
 
+def end_with_parent() -> bool:
+    """Have the kernel send SIGTERM (a clean stop, see handle_stop_signals) when the parent dies.
+
+    A check of os.getppid() in the spin loop is not enough: EventsExecutor.spin_once blocks
+    past its timeout when no event comes, and none comes once the launcher is gone.
+    """
+    pr_set_pdeathsig = 1
+    ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+    return os.getppid() != 1  # False: the parent died before prctl took effect
+
+
 def game_topics(scenario: Scenario) -> list:
     """Every topic of a game, with the QoS its publisher offers."""
     from rlgl_world.recorder import TopicSpec
@@ -88,7 +100,8 @@ def split_players(ids, processes: int) -> list[list[int]]:
 def run_worker(player_ids: list[int], params_file: str) -> int:
     """A process that runs some of the players until the game is over, it is interrupted,
     or the launcher that started it is gone (an orphan would answer the next game's world)."""
-    launcher = os.getppid()
+    if not end_with_parent():
+        return 0
     context = Context()
     rclpy.init(args=['--ros-args', '--params-file', params_file], context=context)
     executor = EventsExecutor(context=context)
@@ -97,7 +110,7 @@ def run_worker(player_ids: list[int], params_file: str) -> int:
         executor.add_node(node)
     try:
         # spin_once in a loop: EventsExecutor.spin() (rclpy 7.1.6) served none of the callbacks here.
-        while context.ok() and not all(node.game_over for node in nodes) and os.getppid() == launcher:
+        while context.ok() and not all(node.game_over for node in nodes):
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
