@@ -26,7 +26,8 @@ geometry_msgs/Vector3 u_nominal
 # MODE_RUN_OUT (to its parking slot) or MODE_STOP (finished_policy 'brake': stop at the line).
 uint8 mode
 # QP outcome: QP_SOLVED (all rows hard), QP_RELAXED (velocity rows relaxed),
-# QP_INFEASIBLE (all rows soft; the applied u is the least-violating one in the box).
+# QP_INFEASIBLE (all rows soft; the applied u is the least-violating one in the box, or
+# maximum braking should OSQP fail even then).
 uint8 qp_status
 uint32 qp_iterations
 # Wall-clock seconds spent in the solver this step.
@@ -39,8 +40,9 @@ float64 h3_y
 # Smallest pair value h_ij,2 over live neighbours and h_ij,4 over dead ones (inf if none).
 float64 h2_min
 float64 h4_min
-# Every neighbour whose row was in the QP: its id, h_ij (h_ij,2 or h_ij,4), and whether
-# it is a dead robot (obstacle, h_ij,4).
+# Every other robot the player saw (rows redundant over the input box were left out of the
+# QP, but are listed here): its id, h_ij (h_ij,2 or h_ij,4), and whether it is a dead robot
+# (obstacle, h_ij,4).
 uint16[] pair_ids
 float64[] pair_h
 bool[] pair_is_obstacle
