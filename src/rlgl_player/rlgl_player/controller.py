@@ -207,10 +207,9 @@ class Player:
     def __init__(self, params: PlayerParams, schedule: Schedule, qp_settings: dict | None = None):
         self.params = params
         self.schedule = schedule
-        self.qp = SafetyQP(params.accel_limit, 4 + max(int(params.n_robots) - 1, 0),
-                           settings=qp_settings)
+        n = 4 + max(int(params.n_robots) - 1, 0)  # playground 2, velocity 2, one per other robot
+        self.qp = SafetyQP(params.accel_limit, n, settings=qp_settings)
         self._latched_phase = 0  # phase k whose brake latch has fired (0: none)
-        n = 4 + max(int(params.n_robots) - 1, 0)
         self._A = np.zeros((n, 2))
         self._b = np.full(n, np.inf)
         self._grid = params.slot_grid() if params.finished_policy == "slot" else None

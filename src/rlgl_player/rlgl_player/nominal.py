@@ -34,7 +34,6 @@ __all__ = [
     "assign_slots",
     "runout_brake_reached",
     "runout_control",
-    "true_braking_time",
     "brake_start_reached",
     "nominal_control",
 ]
@@ -68,7 +67,7 @@ def estimated_braking_time(v, accel_limit: float, kappa_low: float) -> float:
 
     and ``t_hat = max(t_hat_x, t_hat_y)``.  Because ``log1p(k a)/k`` decreases in ``k``,
     using ``kappa_low <= kappa_i`` makes ``t_hat`` an upper bound of the true braking
-    time under full braking (see ``true_braking_time``).  ``log1p`` keeps it accurate
+    time under full braking (the same formula at the true kappa_i).  ``log1p`` keeps it accurate
     for small ``kappa_low |v| / U``; ``kappa_low = 0`` gives the frictionless ``|v|/U``.
     """
     vx, vy = abs(float(v[0])), abs(float(v[1]))
@@ -76,13 +75,6 @@ def estimated_braking_time(v, accel_limit: float, kappa_low: float) -> float:
     if kappa_low > 0.0:
         return math.log1p(kappa_low * vmax / accel_limit) / kappa_low
     return vmax / accel_limit
-
-
-def true_braking_time(v, accel_limit: float, kappa: float) -> float:
-    """Actual braking time ``t_i^*`` (the paper's un-implementable formula, with the true
-    kappa): time for ``v' = -U sign(v) - kappa v`` to bring the slower-to-stop axis to 0.
-    Used by tests only."""
-    return estimated_braking_time(v, accel_limit, kappa)
 
 
 def estimated_braking_distance(speed: float, accel_limit: float, kappa_low: float) -> float:
@@ -148,11 +140,7 @@ def nominal_control(
     vx, vy = float(v[0]), float(v[1])
     if mode == GO:
         return np.array([-k_gain * vx, U])
-    if brake_law == "sign":
-        return np.array([-U * float(np.sign(vx)), -U * float(np.sign(vy))])
-    if brake_law == "tanh":
-        return np.array([-U * math.tanh(tanh_eps * vx), -U * math.tanh(tanh_eps * vy)])
-    raise ValueError(f"brake_law = {brake_law!r}: expected 'sign' or 'tanh'")
+    return np.array([_brake(vx, U, brake_law, tanh_eps), _brake(vy, U, brake_law, tanh_eps)])
 
 
 def _brake(v: float, U: float, brake_law: str, tanh_eps: float) -> float:

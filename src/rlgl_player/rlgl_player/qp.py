@@ -79,6 +79,8 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from .barriers import redundant_over_box
+
 __all__ = [
     "SOLVED",
     "RELAXED",
@@ -246,7 +248,7 @@ class SafetyQP:
         bb[:k] = b
         norm = np.sqrt(a[:, 0] ** 2 + a[:, 1] ** 2)
         # rows that cannot bind anywhere in the box (incl. b = inf rows) are left out
-        keep = bb < U * (np.abs(a[:, 0]) + np.abs(a[:, 1]))
+        keep = ~redundant_over_box(a, bb, U) & ~np.isnan(bb)
         degenerate = keep & (norm < _ROW_NORM_MIN)  # a ~ 0 and b < 0: violated by any u
         scale = np.where(norm >= _ROW_NORM_MIN, norm, 1.0)
         an = np.where(keep[:, None] & ~degenerate[:, None], a / scale[:, None], 0.0)

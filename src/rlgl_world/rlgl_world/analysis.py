@@ -135,31 +135,35 @@ def compute_barriers(rec: Recording) -> Barriers:
 
 
 # ------------------------------------------------------------------------- summary parts
-def _min_pair(values: np.ndarray, t, steps, ids, symmetric: bool):
+def _minimum(values: np.ndarray, t, steps):
+    """(value, state index, indices at that state) of the smallest finite entry, ties
+    included (exactly equal values: mirror-symmetric robots); None where nothing is finite."""
     finite = np.isfinite(values)
     if not finite.any():
-        return {'value': None, 't': None, 'step': None, 'pairs': []}
+        return None
     masked = np.where(finite, values, np.inf)
     value = float(masked.min())
-    close = masked == value  # ties: exactly equal values (mirror-symmetric robots)
+    close = masked == value
     s = int(np.flatnonzero(close.reshape(len(values), -1).any(axis=1))[0])
-    found = set()
-    for i, j in np.argwhere(close[s]):
-        a, b = int(ids[i]), int(ids[j])
-        found.add(tuple(sorted((a, b))) if symmetric else (a, b))
-    return {'value': value, 't': float(t[s]), 'step': int(steps[s]), 'pairs': [list(p) for p in sorted(found)]}
+    return value, s, np.argwhere(close[s])
+
+
+def _min_pair(values: np.ndarray, t, steps, ids, symmetric: bool):
+    found = _minimum(values, t, steps)
+    if found is None:
+        return {'value': None, 't': None, 'step': None, 'pairs': []}
+    value, s, where = found
+    pairs = {tuple(sorted((int(ids[i]), int(ids[j])))) if symmetric else (int(ids[i]), int(ids[j]))
+             for i, j in where}
+    return {'value': value, 't': float(t[s]), 'step': int(steps[s]), 'pairs': [list(p) for p in sorted(pairs)]}
 
 
 def _min_robot(values: np.ndarray, t, steps, ids):
-    finite = np.isfinite(values)
-    if not finite.any():
+    found = _minimum(values, t, steps)
+    if found is None:
         return {'value': None, 't': None, 'step': None, 'robots': []}
-    masked = np.where(finite, values, np.inf)
-    value = float(masked.min())
-    close = masked == value  # ties: exactly equal values (mirror-symmetric robots)
-    s = int(np.flatnonzero(close.any(axis=1))[0])
-    return {'value': value, 't': float(t[s]), 'step': int(steps[s]),
-            'robots': [int(ids[i]) for i in np.flatnonzero(close[s])]}
+    value, s, where = found
+    return {'value': value, 't': float(t[s]), 'step': int(steps[s]), 'robots': [int(ids[i]) for (i,) in where]}
 
 
 def _both_axes(x: dict, y: dict) -> dict:
