@@ -1,5 +1,11 @@
 """The lean per-player step gives the same rows and the same QP answers as the step it replaced
-(tests/legacy/, frozen), act for act, on the states of recorded games."""
+(tests/legacy/, frozen), act for act, on the states of recorded games.
+
+Bit for bit, except where OSQP is called: the lean step's OSQP problem holds only the rows kept
+(qp.SafetyQP), the old one a row for every robot, the unused ones zero. The same problem then
+takes another factorisation order, and the old one's stale duals of unused rows enter its
+residuals, so OSQP's answer agrees to its tolerance (eps 1e-5; measured on these games: at most
+3.8e-6, with the same status and stage every time) and its iteration count may differ."""
 
 import numpy as np
 import pytest
@@ -13,6 +19,8 @@ from rlgl_world.core.engine import run_game
 from rlgl_world.core.referee import Status
 from rlgl_world.core.scenario import Scenario
 from rlgl_world.core.scenario_file import load_scenario
+
+OSQP_TOLERANCE = 1e-5  # qp.DEFAULT_SETTINGS eps_abs
 
 
 def capture_rows(monkeypatch):
@@ -74,7 +82,10 @@ def replay_both(game, monkeypatch):
             )
             where = (s, int(game.ids[i]))
             assert seen['lean'][-1] == seen['legacy'][-1], where
-            assert new.u.tobytes() == old.u.tobytes(), where
+            if old.qp.applied == 'nominal':
+                assert new.u.tobytes() == old.u.tobytes(), where
+            else:
+                assert np.abs(new.u - old.u).max() <= OSQP_TOLERANCE, where
             assert new.u_nominal.tobytes() == old.u_nominal.tobytes(), where
             assert (new.mode, new.phase_k, new.green, new.t_hat) == (
                 old.mode,
@@ -86,17 +97,17 @@ def replay_both(game, monkeypatch):
                 new.qp.status,
                 new.qp.applied,
                 new.qp.stage,
-                new.qp.iterations,
                 new.qp.n_rows,
                 new.qp.stage_status,
             ) == (
                 old.qp.status,
                 old.qp.applied,
                 old.qp.stage,
-                old.qp.iterations,
                 old.qp.n_rows,
                 old.qp.stage_status,
             ), where
+            if old.qp.applied == 'nominal':
+                assert new.qp.iterations == old.qp.iterations == 0, where
             assert new.h1 == tuple(old.h1) and new.h3 == tuple(old.h3), where
             assert (new.h2_min, new.h4_min) == (old.h2_min, old.h4_min), where
             # the lean step reports the pairs of the rows in its QP, the old one every neighbour

@@ -195,7 +195,8 @@ def test_an_unconverged_osqp_answer_is_never_applied():
 def test_stage_three_rejects_a_max_iter_answer(monkeypatch):
     """The soft stage's answer is taken only when OSQP says it converged."""
     qp = SafetyQP(0.3, 5)
-    solve = qp._solver.solve
+    solver = qp._layout(1).solver  # the OSQP problem with room for the one collision row below
+    solve = solver.solve
     calls = []
 
     def solve_then_give_up_on_stage_three(**kwargs):
@@ -208,7 +209,7 @@ def test_stage_three_rejects_a_max_iter_answer(monkeypatch):
         )
         return SimpleNamespace(x=res.x, y=res.y, info=info)
 
-    monkeypatch.setattr(qp._solver, 'solve', solve_then_give_up_on_stage_three)
+    monkeypatch.setattr(solver, 'solve', solve_then_give_up_on_stage_three)
     A = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0], [0.0, 0.0], [-1.0, 0.0]])
     b = np.array([-0.2, 0.3, np.inf, np.inf, -0.2])  # u_x <= -0.2 and u_x >= 0.2
     r = qp.solve([0.1, 0.1], A, b, fallback_u=[-0.3, -0.3])

@@ -253,13 +253,62 @@ class RowBuffers:
         )
 
 
-class SafetyQP:
-    """One persistent OSQP solver: set up once with a fixed sparsity pattern sized for
-    ``n_rows_max`` constraint rows, then ``solve()`` updates data and bounds each step.
+class _Layout:
+    """One OSQP problem of eq:QP with room for ``cap`` collision rows: rows 0-3 the own rows
+    (playground x/y, velocity x/y), 4 .. 4+cap-1 the collision rows, then the two box rows and
+    the three slack bound rows. A row not in use has zero coefficients and an infinite upper
+    bound, so it takes no part in ADMM (its dual stays 0)."""
 
-    Row layout (fixed): 0-1 playground x/y, 2-3 velocity x/y, 4.. pair/obstacle rows.
-    Unused or filtered-out rows keep explicit zero coefficients and an infinite upper
-    bound.
+    def __init__(self, cap: int, accel_limit: float, weights, settings: dict):
+        C = 4 + cap  # constraint rows before the box
+        group = np.full(C, GROUP_COLLISION)
+        group[0:2] = GROUP_PLAYGROUND
+        group[2:4] = GROUP_VELOCITY
+        self.group = group
+        # --- constraint matrix pattern (CSC, column by column) ---
+        # col 0 (u_x): rows 0..C-1 and box row C; col 1 (u_y): rows 0..C-1 and C+1;
+        # col 2+g (slack g): its group's rows and slack bound row C+2+g.
+        rows, cols, vals = [], [], []
+        for c in (0, 1):
+            rows += list(range(C)) + [C + c]
+            cols += [c] * (C + 1)
+            vals += [1.0] * (C + 1)  # placeholders (non-zero so no entry is dropped)
+        for g in range(3):
+            rr = list(np.flatnonzero(group == g)) + [C + 2 + g]
+            rows += rr
+            cols += [2 + g] * len(rr)
+            vals += [-1.0] * (len(rr) - 1) + [1.0]
+        A = sp.csc_matrix((vals, (rows, cols)), shape=(C + 5, 5))
+        A.sort_indices()
+        assert A.nnz == len(vals)
+        self.A_data = A.data.copy()  # template; u columns overwritten each solve
+        # the u columns inside A.data: column c holds rows 0..C-1, then its box row
+        self.ux = slice(0, C)
+        self.uy = slice(C + 1, 2 * C + 1)
+        P = sp.csc_matrix(sp.diags(np.concatenate([[1.0, 1.0], np.asarray(weights, float)])))
+        self.q = np.zeros(5)
+        lower = np.full(C + 5, -_INF)
+        lower[C : C + 2] = -accel_limit
+        lower[C + 2 :] = 0.0
+        self.upper = np.full(C + 5, _INF)
+        self.upper[C : C + 2] = accel_limit
+        self.upper[C + 2 :] = 0.0
+        self.solver = osqp.OSQP(algebra='builtin')  # named: probing for others costs 0.1 ms
+        self.solver.setup(P, self.q, A, lower, self.upper, **settings)
+        self.a = np.zeros((C, 2))
+        self.b = np.full(C, _INF)
+
+
+class SafetyQP:
+    """The safety QP of one player: ``solve()`` / ``solve_prepared()`` each step.
+
+    Rows come in slots: 0-1 playground x/y, 2-3 velocity x/y, 4 .. n_rows_max-1 one per pair,
+    obstacle or guard. OSQP sees only the rows kept by the redundancy filter: each problem is
+    one of a few persistent solvers, with room for 0, 1, 2, 4, 8, ... collision rows (the
+    smallest that holds them), set up on first use and then only updated. Its cost grows with
+    the rows kept, not with the number of robots (a solver with a row for every robot took
+    0.4 ms a solve at 456 robots, against 0.1 ms).  Warm starts are kept by slot, so a
+    neighbour's row starts from its own dual whatever problem it lands in.
     """
 
     def __init__(
@@ -286,53 +335,23 @@ class SafetyQP:
         self.settings = dict(DEFAULT_SETTINGS)
         if settings:
             self.settings.update(settings)
+        self.weights = weights
+        self._layouts = {}  # collision-row room -> _Layout
         R = self.R
-        group = np.full(R, GROUP_COLLISION)
-        group[0:2] = GROUP_PLAYGROUND
-        group[2:4] = GROUP_VELOCITY
-        self.group = group
-        # --- constraint matrix pattern (CSC, column by column) ---
-        # col 0 (u_x): rows 0..R-1 and box row R; col 1 (u_y): rows 0..R-1 and R+1;
-        # col 2+g (slack g): its group's rows and slack bound row R+2+g.
-        rows, cols, vals = [], [], []
-        for c in (0, 1):
-            rows += list(range(R)) + [R + c]
-            cols += [c] * (R + 1)
-            vals += [1.0] * (R + 1)  # placeholders (non-zero so no entry is dropped)
-        for g in range(3):
-            rr = list(np.flatnonzero(group == g)) + [R + 2 + g]
-            rows += rr
-            cols += [2 + g] * len(rr)
-            vals += [-1.0] * (len(rr) - 1) + [1.0]
-        A = sp.csc_matrix((vals, (rows, cols)), shape=(R + 5, 5))
-        A.sort_indices()
-        assert A.nnz == len(vals)
-        self._A_data = A.data.copy()  # template; u columns overwritten each step
-        # index of (row r, column c) inside A.data for the u columns: column c occupies
-        # data[c*(R+1) : (c+1)*(R+1)] with rows 0..R-1 then the box row.
-        self._ux = slice(0, R)
-        self._uy = slice(R + 1, 2 * R + 1)
-        w = np.asarray(weights, dtype=float)
-        self._P = sp.csc_matrix(sp.diags(np.concatenate([[1.0, 1.0], w])))
-        self._q = np.zeros(5)
-        self._l = np.full(R + 5, -_INF)
-        self._l[R : R + 2] = -self.U
-        self._l[R + 2 :] = 0.0
-        self._u = np.full(R + 5, _INF)
-        self._u[R : R + 2] = self.U
-        self._u[R + 2 :] = 0.0
-        self._solver = osqp.OSQP()
-        self._solver.setup(self._P, self._q, A, self._l, self._u, **self.settings)
         self._x_ws = np.zeros(5)
-        self._y_ws = np.zeros(R + 5)
+        self._y_ws = np.zeros(R + 5)  # by slot, then the box and slack rows
         self.rows = RowBuffers(R)
-        # the fixed layout's rows, for OSQP
-        self._a = np.zeros((R, 2))
-        self._b = np.full(R, _INF)
+
+    def _layout(self, n_collision: int) -> _Layout:
+        cap = 0 if n_collision == 0 else min(1 << (n_collision - 1).bit_length(), self.R - 4)
+        layout = self._layouts.get(cap)
+        if layout is None:
+            layout = self._layouts[cap] = _Layout(cap, self.U, self.weights, self.settings)
+        return layout
 
     # ------------------------------------------------------------------------------
     def solve(self, u_nominal, A, b, fallback_u=None) -> QPResult:
-        """Solve eq:QP for rows ``A (k, 2)``, ``b (k,)`` in the fixed layout (k <= R; rows
+        """Solve eq:QP for rows ``A (k, 2)``, ``b (k,)`` in slots 0..k-1 (k <= R; rows
         with ``b = inf`` are unused)."""
         A = np.asarray(A, dtype=float).reshape(-1, 2)
         n = A.shape[0]
@@ -370,26 +389,33 @@ class SafetyQP:
                 n_rows=k,
                 kept=kept,
             )
-        # the fixed layout OSQP was set up with: every unused row a = 0, b = inf
-        an = self._a
+        # each kept row's place in the layout: own rows at their slot, collision rows after
+        collision = slots >= 4
+        n_collision = int(np.count_nonzero(collision))
+        lay = self._layout(n_collision)
+        C = len(lay.group)
+        place = slots.copy()
+        place[collision] = 4 + np.arange(n_collision)
+        an = lay.a
         an[:] = 0.0
-        an[slots, 0] = anx
-        an[slots, 1] = any_
-        bn_all = self._b
+        an[place, 0] = anx
+        an[place, 1] = any_
+        bn_all = lay.b
         bn_all[:] = _INF
-        bn_all[slots] = bn
+        bn_all[place] = bn
         bn = bn_all
-        keep = np.zeros(R, dtype=bool)
-        keep[slots] = True
-        data = self._A_data.copy()
-        data[self._ux] = an[:, 0]
-        data[self._uy] = an[:, 1]
-        self._q[0] = -un[0]
-        self._q[1] = -un[1]
-        ubounds = self._u
-        ubounds[:R] = bn
-        s = self._solver
-        s.update(q=self._q, Ax=data)
+        keep = np.zeros(C, dtype=bool)
+        keep[place] = True
+        group = lay.group
+        data = lay.A_data.copy()
+        data[lay.ux] = an[:, 0]
+        data[lay.uy] = an[:, 1]
+        lay.q[0] = -un[0]
+        lay.q[1] = -un[1]
+        ubounds = lay.upper
+        ubounds[:C] = bn
+        s = lay.solver
+        s.update(q=lay.q, Ax=data)
         iters = 0
         t_solve = 0.0
         stage_status = []
@@ -399,12 +425,15 @@ class SafetyQP:
         for stage in (1, 2, 3):
             if stage == 3 and self.policy == 'minimax':
                 break
-            ubounds[R + 2 :] = _UB_STAGE[stage - 1]
+            ubounds[C + 2 :] = _UB_STAGE[stage - 1]
             s.update(u=ubounds)
             if len(self._x_ws) == 2:  # the last answer came from the shortcut or the fallback
                 self._x_ws = np.concatenate([self._x_ws, np.zeros(3)])
                 self._y_ws = np.zeros(R + 5)
-            s.warm_start(x=self._x_ws, y=self._y_ws)
+            y_start = np.zeros(C + 5)
+            y_start[place] = self._y_ws[slots]
+            y_start[C:] = self._y_ws[R:]
+            s.warm_start(x=self._x_ws, y=y_start)
             t0 = time.perf_counter()
             res = s.solve(raise_error=False)
             t_solve += time.perf_counter() - t0
@@ -415,12 +444,15 @@ class SafetyQP:
                 x = np.array(res.x, dtype=float)
                 u_try = np.clip(x[:2], -U, U)
                 viol = an @ u_try - bn  # normalised violation per row (inf rows: -inf)
-                hard = _UB_STAGE[stage - 1][self.group] == 0.0
+                hard = _UB_STAGE[stage - 1][group] == 0.0
                 worst = viol[keep & hard].max(initial=-np.inf)
                 if worst <= self.feas_tol:
                     x_acc = x
                     self._x_ws = x.copy()
-                    self._y_ws = np.array(res.y, dtype=float)
+                    y = np.asarray(res.y, dtype=float)
+                    self._y_ws = np.zeros(R + 5)  # a row not in this problem has dual 0
+                    self._y_ws[slots] = y[place]
+                    self._y_ws[R:] = y[C:]
                     stage_acc = stage
                     break
             if stage == 1 and self.policy == 'minimax':
@@ -432,8 +464,8 @@ class SafetyQP:
         if x_acc is None and self.policy == 'minimax':
             # stage 3 of policy 'minimax': walls and collision rows moved out by t*, solved
             # exactly (the moved set is a sliver around the LP's point, where ADMM hits max_iter)
-            moved = keep & (self.group != GROUP_VELOCITY)
-            velocity = keep & (self.group == GROUP_VELOCITY)
+            moved = keep & (group != GROUP_VELOCITY)
+            velocity = keep & (group == GROUP_VELOCITY)
             t_star = minimax_violation(an[moved], bn[moved], U)
             a_moved, b_moved = an[moved], bn[moved] + t_star + MINIMAX_PAD
             u_mm = exact_qp(
@@ -459,7 +491,7 @@ class SafetyQP:
         viol = an @ u_app - bn
         slack = np.zeros(3)
         for g in range(3):
-            m = keep & (self.group == g)
+            m = keep & (group == g)
             if m.any():
                 slack[g] = max(0.0, float(viol[m].max()))
         max_violation = float(viol[keep].max(initial=-np.inf))

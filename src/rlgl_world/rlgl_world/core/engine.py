@@ -150,22 +150,33 @@ def run_game(
             st == Status.FINISHED,
             st == Status.FAULT,
         )
-        u[:] = 0.0
-        for i in np.flatnonzero((st != Status.ELIMINATED) & (st != Status.FAULT)):
+        acting = np.flatnonzero((st != Status.ELIMINATED) & (st != Status.FAULT))
+        results, act_times = [], []
+        for i in acting.tolist():
             start = time.perf_counter()
             r = players[i].act(t, crowd, i)
-            traj.act_time[s, i] = time.perf_counter() - start
+            act_times.append(time.perf_counter() - start)
             if on_act is not None:
                 on_act(s, int(ids[i]), r)
-            u[i] = r.u
-            traj.u_nominal[s, i] = r.u_nominal
-            traj.mode[s, i] = r.mode
-            traj.qp_status[s, i] = r.qp.status
-            traj.qp_iterations[s, i] = r.qp.iterations
-            traj.solve_time[s, i] = r.qp.solve_time
-            traj.light[s, i] = LightState.GREEN if r.green else LightState.RED
-            traj.phase[s, i] = r.phase_k
-            traj.h[s, i] = (r.h1[0], r.h1[1], r.h2_min, r.h3[0], r.h3[1], r.h4_min)
+            results.append(r)
+        # one assignment per array for the whole step: per-robot item writes cost the engine
+        # about 3 ms a step at 456 robots
+        u[:] = 0.0
+        if results:
+            u[acting] = [r.u for r in results]
+            traj.act_time[s, acting] = act_times
+            traj.u_nominal[s, acting] = [r.u_nominal for r in results]
+            traj.mode[s, acting] = [r.mode for r in results]
+            traj.qp_status[s, acting] = [r.qp.status for r in results]
+            traj.qp_iterations[s, acting] = [r.qp.iterations for r in results]
+            traj.solve_time[s, acting] = [r.qp.solve_time for r in results]
+            traj.light[s, acting] = [
+                LightState.GREEN if r.green else LightState.RED for r in results
+            ]
+            traj.phase[s, acting] = [r.phase_k for r in results]
+            traj.h[s, acting] = [
+                (r.h1[0], r.h1[1], r.h2_min, r.h3[0], r.h3[1], r.h4_min) for r in results
+            ]
         traj.u[s] = np.where((st != Status.ELIMINATED)[:, None], u, np.nan)
         traj.verdicts += world.step(u, (faults or {}).get(s))
         s += 1
