@@ -316,11 +316,42 @@ def step_rows(
     return h1x, h1y, h3x, h3y, np.sqrt(d2_live) - d0, np.sqrt(d2_obstacle) - d0, n, k, worst
 
 
+@njit(cache=True)
+def pairs_in_qp(kept, n, pair_index, pair_h, ids, obstacle, faulted):
+    """(ids, h, is_obstacle) of the neighbours whose rows 4..n-1 were kept for the QP, in row
+    order: one compiled pass where the numpy masks and gathers cost about 5 us an act."""
+    m = 0
+    for r in range(4, n):
+        if kept[r]:
+            m += 1
+    out_ids = np.empty(m, dtype=ids.dtype)
+    out_h = np.empty(m)
+    out_obstacle = np.empty(m, dtype=np.bool_)
+    c = 0
+    for r in range(4, n):
+        if kept[r]:
+            j = pair_index[r - 4]
+            out_ids[c] = ids[j]
+            out_h[c] = pair_h[r - 4]
+            out_obstacle[c] = obstacle[j] or faulted[j]
+            c += 1
+    return out_ids, out_h, out_obstacle
+
+
 def compile_step(barrier: str = 'paper') -> None:
     """Compile (or load from numba's cache) the step's kernels of a barrier family now: the first
     act of a process would otherwise take about a second, long enough to miss a world's step
     deadline."""
     crowd = Crowd.of([1, 2], [[1.0, 1.0], [2.0, 2.0]], np.zeros((2, 2)), [0.3, 0.3])
+    pairs_in_qp(
+        np.ones(5, dtype=np.bool_),
+        5,
+        np.zeros(5, dtype=np.int64),
+        np.zeros(5),
+        crowd.ids,
+        crowd.obstacle,
+        crowd.faulted,
+    )
     estimated_braking_distance(1.0, 0.3, 0.0141)  # the run-out's, compiled
     if barrier == 'braking':
         n = 4 + 1 + 4
@@ -578,8 +609,9 @@ class Player:
             )
             if not np.array_equal(u, res.u):
                 res = dataclasses.replace(res, u=u)
-        in_qp = res.kept[4:]
-        pairs = self._pair_index[: n - 4][in_qp]
+        pair_ids, pair_h, pair_obstacle = pairs_in_qp(
+            res.kept, n, self._pair_index, self._pair_h, crowd.ids, crowd.obstacle, crowd.faulted
+        )
         return ControlResult(
             u=res.u,
             u_nominal=u_n,
@@ -590,9 +622,9 @@ class Player:
             qp=res,
             h1=(h1x, h1y),
             h3=(h3x, h3y),
-            pair_ids=crowd.ids[pairs],
-            pair_h=self._pair_h[: n - 4][in_qp],
-            pair_obstacle=crowd.obstacle[pairs] | crowd.faulted[pairs],
+            pair_ids=pair_ids,
+            pair_h=pair_h,
+            pair_obstacle=pair_obstacle,
             h2_min=float(h2_min),
             h4_min=float(h4_min),
             slot=self.slot if mode == Mode.RUN_OUT else None,

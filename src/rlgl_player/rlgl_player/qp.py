@@ -155,6 +155,8 @@ _UB_STAGE = (
     np.array([_INF, _INF, _INF]),
 )
 ROW_NORM_MIN = 1e-9
+_NO_SLACK = np.zeros(3)  # the shortcut's slack, shared read-only
+_NO_SLACK.flags.writeable = False
 #: the infeasibility policies (module docstring)
 POLICIES = ('soft', 'minimax')
 #: policy 'minimax': the rows of stage 3 are moved out by t* plus this (m/s^2), so that the LP's
@@ -372,8 +374,6 @@ class SafetyQP:
         R, U = self.R, self.U
         rows = self.rows
         kept = rows.kept[:n].copy()
-        slots, anx, any_, bn = rows.out_slots[:k], rows.out_ax[:k], rows.out_ay[:k], rows.out_b[:k]
-        un = np.asarray(u_nominal, dtype=float)
         if self.shortcut_nominal and worst <= 0.0:
             self._x_ws, self._y_ws = u_c, None  # the next OSQP call starts from here, duals 0
             return QPResult(
@@ -384,11 +384,13 @@ class SafetyQP:
                 iterations=0,
                 solve_time=0.0,
                 stage_status=(),
-                slack=np.zeros(3),
+                slack=_NO_SLACK,
                 max_violation=worst,
                 n_rows=k,
                 kept=kept,
             )
+        slots, anx, any_, bn = rows.out_slots[:k], rows.out_ax[:k], rows.out_ay[:k], rows.out_b[:k]
+        un = np.asarray(u_nominal, dtype=float)
         # each kept row's place in the layout: own rows at their slot, collision rows after
         collision = slots >= 4
         n_collision = int(np.count_nonzero(collision))
