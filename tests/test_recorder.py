@@ -10,6 +10,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from rclpy.serialization import serialize_message
 from ros_support import RosSession, reliable
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
@@ -343,6 +344,40 @@ def test_refuses_a_non_empty_out_dir_and_bad_topics(ros, tmp_path):
     with BagRecorder(node, empty, TOPICS[:1]) as recorder:  # an existing empty directory is fine
         assert recorder.counts == {'/doll/light': 0}
     assert recorder.closed and (empty / 'metadata.yaml').exists()
+
+
+def test_a_fed_topic_is_recorded_as_handed_over_without_a_subscription(ros, tmp_path):
+    """What a node of the recorder's process sends or hears (the world: state, clock, commands)
+    is handed over by record(): the bag holds it, stamped as a subscription's would be, and no
+    DDS subscription is made for it. Bad names are refused by name."""
+    node = ros.node('recorder_fed')
+    with pytest.raises(ValueError, match="'/nope'"):
+        BagRecorder(node, tmp_path / 'bad', TOPICS, fed=['/clock', '/nope'])
+    assert not (tmp_path / 'bad').exists()
+    path = tmp_path / 'fed'
+    recorder = BagRecorder(node, path, TOPICS, fed=['/clock', '/player_01/cmd'])
+    subscribed = {
+        name for name, _ in node.get_subscriber_names_and_types_by_node('recorder_fed', '/')
+    }
+    assert '/clock' not in subscribed and '/player_01/cmd' not in subscribed
+    assert '/world/state' in subscribed
+    clock = stamped(Clock(), 7, 250_000_000)
+    recorder.record('/clock', serialize_message(clock))
+    recorder.record('/player_01/cmd', serialize_message(command(3)))
+    with pytest.raises(ValueError, match="'/world/state'"):
+        recorder.record('/world/state', serialize_message(world_state(1)))
+    assert recorder.counts['/clock'] == recorder.counts['/player_01/cmd'] == 1
+    recorder.close()
+    store = bag_types.jazzy_typestore()
+    with Reader(path) as reader:
+        got = [
+            (c.topic, t, store.deserialize_cdr(raw, c.msgtype)) for c, t, raw in reader.messages()
+        ]
+    assert [(topic, t) for topic, t, _ in got] == [
+        ('/clock', 7_250_000_000),
+        ('/player_01/cmd', 7_250_000_000),  # unstamped: the latest stamp seen
+    ]
+    assert got[1][2].step == 3 and got[1][2].pair_h.tolist() == [0.25, 4.0]
 
 
 KILLED_WRITER = textwrap.dedent("""

@@ -78,9 +78,8 @@ def parameters_file(
                 'realtime_factor': realtime_factor,
                 'autostart': False,
                 'game_id': game_id,
-                'extra_state_subscribers': 1,
             }
-        },  # the recorder
+        },
         '/recorder': {'ros__parameters': dict(sim_time)},
     }
     params.update(player_sections(scenario, game_id))
@@ -148,9 +147,31 @@ def end_cause(returncode: int) -> str:
         return f'killed by signal {-returncode}'
 
 
-def split_players(ids, processes: int) -> list[list[int]]:
-    """Players of process p (p = 0 is the launcher's own, with world, doll and recorder)."""
-    return [[int(rid) for rid in ids[p::processes]] for p in range(processes)]
+#: The launcher's process runs the world, the doll and the recorder too: their work a step, per
+#: robot, in units of one player's (measured, see split_players).
+WORLD_SHARE = 0.5
+
+
+def split_players(ids, processes: int, world_share: float = WORLD_SHARE) -> list[list[int]]:
+    """Players of process p (p = 0 is the launcher's own, with world, doll and recorder).
+
+    A step ends when the slowest process is done, so process 0 takes fewer players, as many
+    as leave it as busy as each of the others: n_0 + world_share N = (N - n_0) / (P - 1), that
+    is n_0 = N (1 - world_share (P - 1)) / P (none from P = 3 on with the measured share).
+    The others share the rest evenly; each process's players are spread over the id order."""
+    ids = [int(rid) for rid in ids]
+    if processes == 1:
+        return [ids]
+    n = len(ids)
+    first = max(0, round(n * (1.0 - world_share * (processes - 1)) / processes))
+    rest, extra = divmod(n - first, processes - 1)
+    quota = [first] + [rest + (p < extra) for p in range(processes - 1)]
+    # the k-th of q players of a process sits at (k + 1/2) / q along the id order
+    places = sorted(((k + 0.5) / q, p) for p, q in enumerate(quota) for k in range(q))
+    groups = [[] for _ in range(processes)]
+    for rid, (_, p) in zip(ids, places, strict=True):
+        groups[p].append(rid)
+    return groups
 
 
 class Game:
@@ -170,7 +191,7 @@ class Game:
         """tap: passed to the recorder, which calls it with every message it records.
         remote_players: robot ids whose players join from another host (`./rlgl players`)."""
         from rlgl_world.ros.recorder import BagRecorder
-        from rlgl_world.ros.world_node import WorldNode
+        from rlgl_world.ros.world_node import SENT_EACH_STEP, WorldNode
 
         scenario_path = workdir / 'scenario.yaml'
         scenario_to_yaml(scenario, scenario_path)
@@ -204,8 +225,13 @@ class Game:
             self.nodes.append(self.recorder_node)
             self.topics = topics.game_topics(p.robot_id for p in scenario.player_params())
             # First, so that an existing recording is refused before anything starts.
-            self.recorder = BagRecorder(self.recorder_node, out_dir, self.topics, tap=tap)
+            # The world hands the recorder what it sends and hears each step (world_node.py).
+            fed = [t.name for t in SENT_EACH_STEP] + [
+                t.name for t in self.topics if topics.robot_of_command_topic(t.name) is not None
+            ]
+            self.recorder = BagRecorder(self.recorder_node, out_dir, self.topics, tap=tap, fed=fed)
             self.world = WorldNode(context=self.context)
+            self.world.on_message = self.recorder.record
             self.doll = DollNode(context=self.context)
             self.nodes += [self.world, self.doll]
             here = [

@@ -170,6 +170,10 @@ class BagRecorder:
     tap: called as tap(topic, data, timestamp_ns) with every message once it is written (the
       live Foxglove view is fed this way, without subscriptions of its own). A tap that raises
       is logged and dropped; recording goes on.
+    fed: names of topics among `topics` that the caller hands over with `record(topic, data)`
+      rather than by a subscription: a node of this process that sends or hears every message
+      of a topic (the world node: the state, the clock, the commands...) saves DDS a second
+      delivery of each to this process.
     """
 
     def __init__(
@@ -181,6 +185,7 @@ class BagRecorder:
         typestore: Typestore | None = None,
         flush_period: float | None = 1.0,
         tap: Callable[[str, bytes, int], None] | None = None,
+        fed=(),
     ):
         self.path = Path(out_dir)
         store = typestore if typestore is not None else jazzy_typestore()
@@ -194,6 +199,10 @@ class BagRecorder:
             classes[spec.name] = message_class(spec.type_name)
             if spec.type_name not in store.fielddefs:
                 raise ValueError(f'unknown message type {spec.type_name!r}: not in the typestore')
+        fed = set(fed)
+        unknown = sorted(fed - set(classes))
+        if unknown:
+            raise ValueError(f'fed topic(s) {unknown} are not among the topics to record')
         check_out_dir(self.path)
         if self.path.exists():
             self.path.rmdir()  # empty; rosbags' Writer creates the directory itself
@@ -213,6 +222,7 @@ class BagRecorder:
         self._writer.open()
         self._dirty = False
         self._subscriptions = []
+        self._fed = {}  # topic name -> its writer callback, for record()
         self._timer = None
         try:
             for spec in specs:
@@ -223,13 +233,13 @@ class BagRecorder:
                     offered_qos_profiles=[qos_to_rosbags(qos(spec))],
                 )
                 stamped = starts_with_time(store, spec.type_name)
+                callback = self._callback(spec.name, connection, stamped)
+                if spec.name in fed:
+                    self._fed[spec.name] = callback
+                    continue
                 self._subscriptions.append(
                     node.create_subscription(
-                        classes[spec.name],
-                        spec.name,
-                        self._callback(spec.name, connection, stamped),
-                        qos(spec),
-                        raw=True,
+                        classes[spec.name], spec.name, callback, qos(spec), raw=True
                     )
                 )
             self._flushable = all(
@@ -278,6 +288,13 @@ class BagRecorder:
                     )
 
         return on_message
+
+    def record(self, topic: str, data: bytes) -> None:
+        """Record one message of a fed topic (CDR bytes), as a subscription would have."""
+        callback = self._fed.get(topic)
+        if callback is None:
+            raise ValueError(f'topic {topic!r} is not fed to this recorder')
+        callback(data)
 
     @property
     def counts(self) -> dict[str, int]:

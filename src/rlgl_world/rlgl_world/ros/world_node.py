@@ -19,6 +19,7 @@ import numpy as np
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
@@ -39,6 +40,10 @@ from rlgl_world.ros.markers import game_markers
 # /world/state out and Command in as CDR bytes (rlgl_doll.cdr: the graph's main cost otherwise).
 STATE_CODEC = Codec(WorldState)
 COMMAND_CODEC = Codec(Command)
+CLOCK_CODEC = Codec(Clock)
+STATS_CODEC = Codec(GameStats)
+#: What the world sends each step; with the commands it hears, what it hands to on_message.
+SENT_EACH_STEP = (topics.CLOCK, topics.STATE, topics.VERDICTS, topics.MARKERS, topics.STATS)
 STATS_LATENCY = 0.25  # wall seconds at most between a state and its /world/stats
 
 
@@ -76,12 +81,11 @@ class WorldNode(Node):
         self._unsummarized = []  # (published state, QP status of its commands or None)
         self._summarized_at = time.monotonic()
         self.started = self.done = False
-        self.published = {
-            topics.STATE.name: 0,
-            topics.VERDICTS.name: 0,
-            topics.MARKERS.name: 0,
-            topics.STATS.name: 0,
-        }  # messages sent per topic
+        self.published = {topic.name: 0 for topic in SENT_EACH_STEP}  # messages sent per topic
+        # on_message(topic name, CDR bytes), if set, sees every message the world sends on
+        # SENT_EACH_STEP and every command it hears, as it is sent or heard: a recorder in this
+        # process takes them so, without a second delivery by DDS (the launcher's does).
+        self.on_message = None
         self._newly_faulted = {}  # robot id -> why its player failed, applied at the next step
         self.on_step = None  # optional callback(world) after every step, for progress display
 
@@ -119,6 +123,7 @@ class WorldNode(Node):
             qos(topics.PLAYER_FAILURES),
         )
         self._id_list = [int(rid) for rid in self.world.ids]
+        self._command_names = {rid: topics.command_topic(rid).name for rid in self._id_list}
         self._index = {rid: i for i, rid in enumerate(self._id_list)}
         self._ids = np.asarray(self.world.ids, np.uint16)
         self._accel_limits = np.asarray(self.world.accel_limits, float)
@@ -154,7 +159,7 @@ class WorldNode(Node):
     def _publish_step(self) -> None:
         w = self.world
         stamp = stamp_of(w.t)
-        self._clock_pub.publish(Clock(clock=stamp))
+        self._send(self._clock_pub, topics.CLOCK, CLOCK_CODEC.encode(Clock(clock=stamp)))
         state = {
             'header': {'stamp': {'sec': stamp.sec, 'nanosec': stamp.nanosec}, 'frame_id': ''},
             'game_id': self.game_id,
@@ -171,7 +176,7 @@ class WorldNode(Node):
             'speed_limit': self._speed_limits,
             'radius': self._radii,
         }
-        self._state_pub.publish(STATE_CODEC.encode(state))
+        self._send(self._state_pub, topics.STATE, STATE_CODEC.encode(state))
         self._published_state = (
             w.step_index,
             w.t,
@@ -179,13 +184,10 @@ class WorldNode(Node):
             w.velocities.copy(),
             w.status.copy(),
         )
-        self.published[topics.STATE.name] += 1
         if self._marker_every and (w.step_index % self._marker_every == 0 or self.done):
             green = self.scenario.schedule.phase_at(w.t).green
-            self._marker_pub.publish(
-                game_markers(self.scenario, w.positions, w.status, green, stamp)
-            )
-            self.published[topics.MARKERS.name] += 1
+            markers = game_markers(self.scenario, w.positions, w.status, green, stamp)
+            self._send(self._marker_pub, topics.MARKERS, serialize_message(markers))
         if self.done:
             # No player answers the final state: summarized (and its stats sent) right away.
             self._keep_published_state(None)
@@ -201,7 +203,15 @@ class WorldNode(Node):
         self._deadline = time.monotonic() + self.step_timeout
         # Nobody to wait for (every live robot faulted): _tick advances, not a recursion per step.
 
+    def _send(self, publisher, topic, data: bytes) -> None:
+        publisher.publish(data)
+        self.published[topic.name] += 1
+        if self.on_message is not None:
+            self.on_message(topic.name, data)
+
     def _on_command_data(self, robot_id: int, data: bytes) -> None:
+        if self.on_message is not None:
+            self.on_message(self._command_names[robot_id], data)
         try:
             msg = COMMAND_CODEC.decode(data)
         except ValueError as exc:
@@ -266,8 +276,7 @@ class WorldNode(Node):
         for v in verdicts:
             out = Verdict(id=v.robot_id, kind=v.kind, step=v.step, speed=v.speed, reason=v.reason)
             out.header.stamp = stamp_of(v.t)
-            self._verdict_pub.publish(out)
-            self.published[topics.VERDICTS.name] += 1
+            self._send(self._verdict_pub, topics.VERDICTS, serialize_message(out))
             if v.kind != Verdict.FINISHED:
                 self.get_logger().info(f'robot {v.robot_id}: {v.reason} (t = {v.t:.2f} s)')
         self._waiting = set()
@@ -313,8 +322,7 @@ class WorldNode(Node):
                 finished=int(np.count_nonzero(status[c] == Status.FINISHED)),
             )
             stats.header.stamp = stamp_of(float(t[c]))
-            self._stats_pub.publish(stats)
-            self.published[topics.STATS.name] += 1
+            self._send(self._stats_pub, topics.STATS, STATS_CODEC.encode(stats))
 
     def game_summary(self, source: str = 'world node') -> dict:
         """The summary (core.summary) of the game so far, its last published state included.
