@@ -22,6 +22,7 @@ from rlgl_doll import topics
 from rlgl_doll.cdr import Codec
 from rlgl_doll.qos import qos
 from rlgl_msgs.msg import Command, WorldState
+from rlgl_world.ros.spinner import Spinner
 
 
 class _World(Node):
@@ -113,10 +114,11 @@ def floor_steps_per_second(n: int, seconds: float = 5.0, connect_timeout: float 
                     f'the floor graph of {n} players did not connect in {connect_timeout:g} s'
                 )
             executor.spin_once(timeout_sec=0.05)
+        spinner = Spinner(executor, world)  # as the game's processes spin
         world.publish_step()
         start_step, t0 = world.step, time.monotonic()
         while time.monotonic() - t0 < seconds:
-            executor.spin_once(timeout_sec=0.1)
+            spinner.spin()
         return (world.step - start_step) / (time.monotonic() - t0)
     finally:
         for node in nodes:

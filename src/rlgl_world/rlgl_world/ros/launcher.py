@@ -39,6 +39,7 @@ from rlgl_player.player_node import PlayerNode
 from rlgl_world.core.scenario import Scenario
 from rlgl_world.core.scenario_file import scenario_to_yaml
 from rlgl_world.core.summary import format_summary
+from rlgl_world.ros.spinner import Spinner
 
 # Wall seconds for every node to discover every other one: a base, and more per robot (each
 # adds endpoints that every participant must discover; 456 robots took about 150 s here).
@@ -330,15 +331,19 @@ class Game:
     def play(self, progress=None) -> None:
         """progress: called as progress.update(t, status, done) after every step."""
 
+        spinner = Spinner(self.executor, self.recorder_node, period=0.05)
+
         def on_step(world):
             if progress is not None:
                 progress.update(world.t, world.status, self.world.done)
+            if self.world.done:
+                spinner.wake()
 
         self.world.on_step = on_step
         self.world.start()
         watch_at = 0.0
         while not self.world.done:
-            self.executor.spin_once(timeout_sec=0.1)
+            spinner.spin()
             StopSignals.check()
             self.recorder.check()  # a disk that filled up ends the game here
             if time.monotonic() >= watch_at:  # waitpid at 20 Hz, not once per message

@@ -15,6 +15,7 @@ from rlgl_doll import topics
 from rlgl_doll.topics import namespace_of
 from rlgl_player.player_node import PlayerNode
 from rlgl_world.ros.launcher import StopRequested, StopSignals, end_with_parent
+from rlgl_world.ros.spinner import Spinner
 
 WORLD_GONE = 1  # run_worker's return when the game's world left the graph mid-game
 
@@ -36,11 +37,10 @@ def run_worker(player_ids: list[int], params_file: str, watch_world: bool = Fals
     for node in nodes:
         executor.add_node(node)
     world_seen, look_at = False, 0.0
+    spinner = Spinner(executor, nodes[0])
     try:
-        # spin_once in a loop: EventsExecutor.spin() (rclpy 7.1.6) served none of the callbacks
-        # here.
         while context.ok() and not all(node.game_over for node in nodes):
-            executor.spin_once(timeout_sec=0.1)
+            spinner.spin()
             StopSignals.check()
             if watch_world and time.monotonic() >= look_at:
                 look_at = time.monotonic() + 1.0
