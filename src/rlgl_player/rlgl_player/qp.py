@@ -417,7 +417,6 @@ class SafetyQP:
         ubounds = lay.upper
         ubounds[:C] = bn
         s = lay.solver
-        s.update(q=lay.q, Ax=data)
         iters = 0
         t_solve = 0.0
         stage_status = []
@@ -428,7 +427,10 @@ class SafetyQP:
             if stage == 3 and self.policy == 'minimax':
                 break
             ubounds[C + 2 :] = _UB_STAGE[stage - 1]
-            s.update(u=ubounds)
+            if stage == 1:  # one update for this step's data and the first stage's bounds
+                s.update(q=lay.q, Ax=data, u=ubounds)
+            else:
+                s.update(u=ubounds)
             if len(self._x_ws) == 2:  # the last answer came from the shortcut or the fallback
                 self._x_ws = np.concatenate([self._x_ws, np.zeros(3)])
                 self._y_ws = np.zeros(R + 5)

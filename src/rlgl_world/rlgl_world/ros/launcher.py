@@ -148,31 +148,9 @@ def end_cause(returncode: int) -> str:
         return f'killed by signal {-returncode}'
 
 
-#: The launcher's process runs the world, the doll and the recorder too: their work a step, per
-#: robot, in units of one player's (measured, see split_players).
-WORLD_SHARE = 0.5
-
-
-def split_players(ids, processes: int, world_share: float = WORLD_SHARE) -> list[list[int]]:
-    """Players of process p (p = 0 is the launcher's own, with world, doll and recorder).
-
-    A step ends when the slowest process is done, so process 0 takes fewer players, as many
-    as leave it as busy as each of the others: n_0 + world_share N = (N - n_0) / (P - 1), that
-    is n_0 = N (1 - world_share (P - 1)) / P (none from P = 3 on with the measured share).
-    The others share the rest evenly; each process's players are spread over the id order."""
-    ids = [int(rid) for rid in ids]
-    if processes == 1:
-        return [ids]
-    n = len(ids)
-    first = max(0, round(n * (1.0 - world_share * (processes - 1)) / processes))
-    rest, extra = divmod(n - first, processes - 1)
-    quota = [first] + [rest + (p < extra) for p in range(processes - 1)]
-    # the k-th of q players of a process sits at (k + 1/2) / q along the id order
-    places = sorted(((k + 0.5) / q, p) for p, q in enumerate(quota) for k in range(q))
-    groups = [[] for _ in range(processes)]
-    for rid, (_, p) in zip(ids, places, strict=True):
-        groups[p].append(rid)
-    return groups
+def split_players(ids, processes: int) -> list[list[int]]:
+    """Players of process p (p = 0 is the launcher's own, with world, doll and recorder)."""
+    return [[int(rid) for rid in ids[p::processes]] for p in range(processes)]
 
 
 class Game:
