@@ -1,5 +1,5 @@
-"""The safety QP of eq:QP on one persistent OSQP solver per player, with a stated
-infeasibility policy.
+"""The safety QP of eq:QP on a player's persistent OSQP solvers (one per size of problem, see
+``SafetyQP``), with a stated infeasibility policy.
 
 Problem (eq:QP, with the box read as ``-U_i <= u <= U_i``)::
 
