@@ -59,15 +59,15 @@ def parameters_file(
     """The ROS parameters of every node of a game, keyed by fully qualified node name.
 
     World and players get the game's id: a player left to pick the first id it hears could
-    join another game running on the domain. Doll and recorder run on /clock (use_sim_time);
-    players do not: they act on each state's own time, and N more /clock subscribers cost the
-    world a delivery to each of them every step.
+    join another game running on the domain. The doll runs on /clock (use_sim_time); players
+    do not: they act on each state's own time, and N more /clock subscribers cost the world a
+    delivery to each of them every step. Nor does the recorder: it stamps each message with the
+    time the message carries.
     """
-    sim_time = {'use_sim_time': True}
     params = {
         '/doll': {
             'ros__parameters': {
-                **sim_time,
+                'use_sim_time': True,
                 'green_times': list(scenario.schedule.green),
                 'red_times': list(scenario.schedule.red),
             }
@@ -81,7 +81,6 @@ def parameters_file(
                 'game_id': game_id,
             }
         },
-        '/recorder': {'ros__parameters': dict(sim_time)},
     }
     params.update(player_sections(scenario, game_id))
     return params

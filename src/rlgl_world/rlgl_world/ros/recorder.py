@@ -160,7 +160,8 @@ def check_out_dir(out_dir: Path | str) -> None:
 class BagRecorder:
     """Records raw messages of the given topics to a rosbag2 v9 MCAP bag in out_dir.
 
-    node: an rclpy node the caller owns and spins (normally with use_sim_time).
+    node: an rclpy node the caller owns and spins (it needs no use_sim_time: stamps come from
+      the messages).
     out_dir: the bag directory (metadata.yaml and <out_dir.name>.mcap go in it); it must not
       exist or be empty.
     topics: what to record. Bad input raises ValueError naming the value, before anything

@@ -35,7 +35,7 @@ from rlgl_world.core.referee import Status
 from rlgl_world.core.scenario_file import load_scenario
 from rlgl_world.core.scenario_message import scenario_message
 from rlgl_world.core.summary import SummaryBuilder, chunk_states, format_summary
-from rlgl_world.ros.markers import game_markers
+from rlgl_world.ros.markers import GameMarkers
 
 # /world/state out and Command in as CDR bytes (rlgl_doll.cdr: the graph's main cost otherwise).
 STATE_CODEC = Codec(WorldState)
@@ -103,6 +103,7 @@ class WorldNode(Node):
             MarkerArray, topics.MARKERS.name, qos(topics.MARKERS)
         )
         self._stats_pub = self.create_publisher(GameStats, topics.STATS.name, qos(topics.STATS))
+        self._markers = GameMarkers(self.scenario)
         self._marker_every = (
             max(1, round(self.marker_period / self.scenario.dt)) if self.marker_period > 0 else 0
         )
@@ -186,7 +187,7 @@ class WorldNode(Node):
         )
         if self._marker_every and (w.step_index % self._marker_every == 0 or self.done):
             green = self.scenario.schedule.phase_at(w.t).green
-            markers = game_markers(self.scenario, w.positions, w.status, green, stamp)
+            markers = self._markers(w.positions, w.status, green, stamp)
             self._send(self._marker_pub, topics.MARKERS, serialize_message(markers))
         if self.done:
             # No player answers the final state: summarized (and its stats sent) right away.
