@@ -345,7 +345,8 @@ class Game:
 
     def drain(self, timeout: float = 5.0) -> None:
         """Spin until the recorder holds every message the world published, and the light the
-        doll announced for the final /clock (a phase may begin exactly at the game's end)."""
+        doll announced for the final /clock (a phase may begin exactly at the game's end); then
+        wait until every reader has the world's last messages."""
         deadline = time.monotonic() + timeout
         final_light = light_message(self.scenario.schedule, self.world.world.t)
         while time.monotonic() < deadline:
@@ -355,8 +356,9 @@ class Game:
                 and self.doll.last == (final_light.phase, final_light.state)
                 and counts[topics.LIGHT.name] >= self.doll.published
             ):
-                return
+                break
             self.executor.spin_once(timeout_sec=0.05)
+        self.world.wait_for_delivery(deadline - time.monotonic())
 
     def close(self) -> None:
         if self.recorder is not None:

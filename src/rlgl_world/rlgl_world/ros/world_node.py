@@ -18,6 +18,7 @@ import time
 import numpy as np
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
@@ -203,6 +204,16 @@ class WorldNode(Node):
         } - set(self._newly_faulted)
         self._deadline = time.monotonic() + self.step_timeout
         # Nobody to wait for (every live robot faulted): _tick advances, not a recursion per step.
+
+    def wait_for_delivery(self, timeout: float) -> bool:
+        """Block until every reader has acknowledged what the world sent, or timeout seconds
+        pass: players on another host end on the final state, which a world destroyed at once
+        may never deliver. False on timeout."""
+        left = Duration(seconds=max(0.0, timeout))
+        return all(
+            publisher.wait_for_all_acked(left)
+            for publisher in (self._state_pub, self._verdict_pub, self._stats_pub)
+        )
 
     def _send(self, publisher, topic, data: bytes) -> None:
         publisher.publish(data)
