@@ -3,9 +3,10 @@
 
 Bit for bit, except where OSQP is called: the lean step's OSQP problem holds only the rows kept
 (qp.SafetyQP), the old one a row for every robot, the unused ones zero. The same problem then
-takes another factorisation order, and the old one's stale duals of unused rows enter its
-residuals, so OSQP's answer agrees to its tolerance (eps 1e-5; measured on these games: at most
-3.8e-6, with the same status and stage every time) and its iteration count may differ."""
+takes another factorisation order (and the old one's warm start carried the duals of rows no
+longer in use: a likely cause, not checked), so OSQP's answer agrees to its tolerance (eps 1e-5;
+measured on these games: at most 3.8e-6, with the same status and stage every time) and its
+iteration count may differ."""
 
 import numpy as np
 import pytest
