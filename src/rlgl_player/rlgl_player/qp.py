@@ -417,6 +417,13 @@ class SafetyQP:
         ubounds = lay.upper
         ubounds[:C] = bn
         s = lay.solver
+        if len(self._x_ws) == 2:  # the last answer came from the shortcut or the fallback
+            self._x_ws = np.concatenate([self._x_ws, np.zeros(3)])
+            self._y_ws = np.zeros(R + 5)
+        # every stage starts from the last accepted answer (stages tried here accept nothing)
+        y_start = np.zeros(C + 5)
+        y_start[place] = self._y_ws[slots]
+        y_start[C:] = self._y_ws[R:]
         iters = 0
         t_solve = 0.0
         stage_status = []
@@ -431,12 +438,6 @@ class SafetyQP:
                 s.update(q=lay.q, Ax=data, u=ubounds)
             else:
                 s.update(u=ubounds)
-            if len(self._x_ws) == 2:  # the last answer came from the shortcut or the fallback
-                self._x_ws = np.concatenate([self._x_ws, np.zeros(3)])
-                self._y_ws = np.zeros(R + 5)
-            y_start = np.zeros(C + 5)
-            y_start[place] = self._y_ws[slots]
-            y_start[C:] = self._y_ws[R:]
             s.warm_start(x=self._x_ws, y=y_start)
             t0 = time.perf_counter()
             res = s.solve(raise_error=False)

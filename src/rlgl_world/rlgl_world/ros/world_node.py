@@ -161,7 +161,7 @@ class WorldNode(Node):
     def _publish_step(self) -> None:
         w = self.world
         stamp = stamp_of(w.t)
-        self._send(self._clock_pub, topics.CLOCK, CLOCK_CODEC.encode(Clock(clock=stamp)))
+        self._send(self._clock_pub, topics.CLOCK, CLOCK_CODEC.encode({'clock': stamp}))
         state = {
             'header': {'stamp': {'sec': stamp.sec, 'nanosec': stamp.nanosec}, 'frame_id': ''},
             'game_id': self.game_id,
