@@ -46,6 +46,10 @@ def run_worker(player_ids: list[int], params_file: str, watch_world: bool = Fals
                 look_at = time.monotonic() + 1.0
                 world_there = nodes[0].count_publishers(topics.STATE.name) > 0
                 if world_seen and not world_there:
+                    # a spin ends with events still queued: the final state may be among them
+                    spinner.spin()
+                    if all(node.game_over for node in nodes):
+                        break
                     print(
                         f'rlgl players: the game is gone (no publisher of {topics.STATE.name} '
                         f'any more): players {player_ids} stop',
