@@ -9,6 +9,7 @@ import osqp
 import pytest
 from scipy.optimize import linprog
 
+from rlgl_player import qp as qp_module
 from rlgl_player.qp import QPStatus, SafetyQP
 
 
@@ -192,30 +193,97 @@ def test_an_unconverged_osqp_answer_is_never_applied():
     assert applied.get('fallback', 0) > 10 and applied.get('soft', 0) > 10, applied
 
 
+class GivingUpOnStageThree:
+    """An OSQP extension solver whose third solve reports 'maximum iterations reached'."""
+
+    def __init__(self, solver):
+        self._solver = solver
+        self.solves = 0
+
+    def __getattr__(self, name):
+        return getattr(self._solver, name)
+
+    def solve(self):
+        self.solves += 1
+        return self._solver.solve()
+
+    @property
+    def info(self):
+        info = self._solver.info
+        if self.solves < 3:
+            return info
+        return SimpleNamespace(
+            iter=info.iter, status_val=int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
+        )
+
+
 def test_stage_three_rejects_a_max_iter_answer(monkeypatch):
     """The soft stage's answer is taken only when OSQP says it converged."""
     qp = SafetyQP(0.3, 5)
-    solver = qp._layout(1).solver  # the OSQP problem with room for the one collision row below
-    solve = solver.solve
-    calls = []
-
-    def solve_then_give_up_on_stage_three(**kwargs):
-        res = solve(**kwargs)
-        calls.append(int(res.info.status_val))
-        if len(calls) < 3:
-            return res
-        info = SimpleNamespace(
-            iter=res.info.iter, status_val=int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
-        )
-        return SimpleNamespace(x=res.x, y=res.y, info=info)
-
-    monkeypatch.setattr(solver, 'solve', solve_then_give_up_on_stage_three)
+    layout = qp._layout(1)  # the OSQP problem with room for the one collision row below
+    solver = GivingUpOnStageThree(layout.solver)
+    monkeypatch.setattr(layout, 'solver', solver)
     A = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0], [0.0, 0.0], [-1.0, 0.0]])
     b = np.array([-0.2, 0.3, np.inf, np.inf, -0.2])  # u_x <= -0.2 and u_x >= 0.2
     r = qp.solve([0.1, 0.1], A, b, fallback_u=[-0.3, -0.3])
-    assert len(calls) == 3
+    assert solver.solves == 3
     assert r.applied == 'fallback' and r.stage == 4 and r.status == QPStatus.INFEASIBLE
     np.testing.assert_array_equal(r.u, [-0.3, -0.3])
+
+
+class PublicOSQP:
+    """The calls SafetyQP makes on OSQP's extension solver, made through osqp.OSQP's public
+    methods instead (what the direct calls stand in for)."""
+
+    def __init__(self, solver: osqp.OSQP):
+        self._solver = solver
+        self._results = None
+
+    def update_data_vec(self, q, lower, upper):
+        given = {'q': q, 'l': lower, 'u': upper}
+        self._solver.update(**{k: v for k, v in given.items() if v is not None})
+
+    def update_data_mat(self, P_x, P_i, A_x, A_i):
+        self._solver.update(Ax=A_x)
+
+    def warm_start(self, x, y):
+        self._solver.warm_start(x=x, y=y)
+
+    def solve(self):
+        self._results = self._solver.solve(raise_error=False)
+
+    @property
+    def info(self):
+        return self._results.info
+
+    @property
+    def solution(self):
+        return self._results
+
+
+def test_direct_osqp_calls_give_the_public_api_answers(monkeypatch):
+    """SafetyQP calls OSQP's extension solver directly (qp._Layout); the same sequence of
+    problems through osqp.OSQP's public update/warm_start/solve gives the same answers, bit
+    for bit (warm starts carried from problem to problem included)."""
+    rng = np.random.default_rng(5)
+    seq = [random_instance(rng, 0.35, 8) for _ in range(300)]
+    direct = SafetyQP(0.35, 10, shortcut_nominal=False)
+    answers = [direct.solve(un, a, b) for un, a, b in seq]
+
+    class PublicLayout(qp_module._Layout):
+        def __init__(self, *args):
+            super().__init__(*args)
+            self.solver = PublicOSQP(self.osqp)
+            made.append(self)
+
+    made = []
+    monkeypatch.setattr(qp_module, '_Layout', PublicLayout)
+    public = SafetyQP(0.35, 10, shortcut_nominal=False)
+    for (un, a, b), r in zip(seq, answers, strict=True):
+        p = public.solve(un, a, b)
+        assert p.u.tobytes() == r.u.tobytes()
+        assert (p.status, p.iterations, p.stage_status) == (r.status, r.iterations, r.stage_status)
+    assert len(made) >= 2  # more than one layout was used
 
 
 # ------------------------------------------------------------------ policy 'minimax' (braking)

@@ -40,7 +40,7 @@ A pair/obstacle row is left out of this step's QP only when it is redundant over
 input box: ``share * b_ij >= U_i (|p_ij,x| + |p_ij,y|)`` (the maximum of ``-p_ij^T u`` over
 the box).  Such a row holds for every admissible ``u``, so dropping it can never change
 the QP's answer; rows are rebuilt from the new state at every step.  The filter is applied
-inside ``SafetyQP.solve_rows`` (to all rows, the own ones included).
+by ``qp.prepare_rows``, which ``step_rows`` ends with (to all rows, the own ones included).
 
 Candidate neighbours (exact): a row can only be kept if ``d_ij <= R_i`` with
 ``R_i = d0 + (c + sqrt(2) (U_i + U_max)) / gamma^2``, ``c = s (2 kappa_up + (kappa_up -
@@ -342,6 +342,7 @@ def compile_step(barrier: str = 'paper') -> None:
     """Compile (or load from numba's cache) the step's kernels of a barrier family now: the first
     act of a process would otherwise take about a second, long enough to miss a world's step
     deadline."""
+    SafetyQP(1.0, 4).solve((1.0, 0.0), [[1.0, 0.0]], [-0.5])  # the kernels of an OSQP act
     crowd = Crowd.of([1, 2], [[1.0, 1.0], [2.0, 2.0]], np.zeros((2, 2)), [0.3, 0.3])
     pairs_in_qp(
         np.ones(5, dtype=np.bool_),

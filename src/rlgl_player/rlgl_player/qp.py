@@ -226,6 +226,102 @@ def prepare_rows(slots, ax, ay, b, n, accel_limit, u0, u1, kept, out_slots, out_
     return k, worst
 
 
+@njit(cache=True)
+def collision_rows(out_slots, k):
+    """How many of the k kept rows are collision rows (slot >= 4): the layout to use."""
+    m = 0
+    for r in range(k):
+        if out_slots[r] >= 4:
+            m += 1
+    return m
+
+
+@njit(cache=True)
+def place_rows(
+    out_slots, out_ax, out_ay, out_b, k, a, b, keep, place, A_data, uy0, upper, y_ws, R, y_start
+):
+    """The k kept rows into a layout of C = len(b) rows: own rows at their slot, collision rows
+    from 4 on in order (``place``, one per kept row); unused rows a = 0, b = inf. Fills the u
+    columns of A_data (u_x from 0, u_y from uy0), the upper bounds of the C rows, and the dual
+    warm start ``y_start`` from ``y_ws`` (by slot, then its last 5: box and slack rows)."""
+    C = len(b)
+    a[:] = 0.0
+    b[:] = _INF
+    keep[:] = False
+    y_start[:] = 0.0
+    c = 4
+    for r in range(k):
+        slot = out_slots[r]
+        if slot >= 4:
+            p = c
+            c += 1
+        else:
+            p = slot
+        place[r] = p
+        a[p, 0], a[p, 1], b[p] = out_ax[r], out_ay[r], out_b[r]
+        keep[p] = True
+        y_start[p] = y_ws[slot]
+    for j in range(5):
+        y_start[C + j] = y_ws[R + j]
+    for p in range(C):
+        A_data[p] = a[p, 0]
+        A_data[uy0 + p] = a[p, 1]
+        upper[p] = b[p]
+
+
+@njit(cache=True)
+def clip_box(v, U):
+    """np.clip(v, -U, U) of a scalar (NaN stays NaN)."""
+    if v < -U:
+        return -U
+    if v > U:
+        return U
+    return v
+
+
+@njit(cache=True)
+def worst_hard_row(a, b, keep, group, stage_ub, u0, u1):
+    """Largest violation ``a . u - b`` at u of the kept rows that are hard in a stage (their
+    group's slack bound 0); -inf for none."""
+    worst = -np.inf
+    for p in range(len(b)):
+        if keep[p] and stage_ub[group[p]] == 0.0:
+            v = a[p, 0] * u0 + a[p, 1] * u1 - b[p]
+            if v > worst or np.isnan(v):
+                worst = v
+    return worst
+
+
+@njit(cache=True)
+def duals_by_slot(y, place, out_slots, k, R, C):
+    """OSQP's duals y of a layout, by slot (R, then its 5 box and slack rows); 0 for rows not
+    in the problem."""
+    y_ws = np.zeros(R + 5)
+    for r in range(k):
+        y_ws[out_slots[r]] = y[place[r]]
+    for j in range(5):
+        y_ws[R + j] = y[C + j]
+    return y_ws
+
+
+@njit(cache=True)
+def slack_and_violation(a, b, keep, group, u0, u1):
+    """(slack of each group (3,), the largest violation): at u, every kept row's violation
+    ``a . u - b``; a group's slack is its largest violation, at least 0 (0 for a group with no
+    kept row); the largest over every kept row, -inf for none."""
+    slack = np.zeros(3)
+    worst = -np.inf
+    for p in range(len(b)):
+        if keep[p]:
+            v = a[p, 0] * u0 + a[p, 1] * u1 - b[p]
+            g = group[p]
+            if v > slack[g]:
+                slack[g] = v
+            if v > worst or np.isnan(v):
+                worst = v
+    return slack, worst
+
+
 class RowBuffers:
     """Work arrays for up to R rows: the rows as built (slots, ax, ay, b), the kept mask, and
     the kept rows normalised (out_*); reused at every step."""
@@ -283,10 +379,10 @@ class _Layout:
         A = sp.csc_matrix((vals, (rows, cols)), shape=(C + 5, 5))
         A.sort_indices()
         assert A.nnz == len(vals)
-        self.A_data = A.data.copy()  # template; u columns overwritten each solve
-        # the u columns inside A.data: column c holds rows 0..C-1, then its box row
-        self.ux = slice(0, C)
-        self.uy = slice(C + 1, 2 * C + 1)
+        # A's values; place_rows writes the u columns each solve (column 0 holds rows 0..C-1,
+        # then its box row; column 1 the same from C + 1), the rest never changes
+        self.A_data = A.data.copy()
+        self.uy0 = C + 1
         P = sp.csc_matrix(sp.diags(np.concatenate([[1.0, 1.0], np.asarray(weights, float)])))
         self.q = np.zeros(5)
         lower = np.full(C + 5, -_INF)
@@ -295,10 +391,19 @@ class _Layout:
         self.upper = np.full(C + 5, _INF)
         self.upper[C : C + 2] = accel_limit
         self.upper[C + 2 :] = 0.0
-        self.solver = osqp.OSQP(algebra='builtin')  # named: probing for others costs 0.1 ms
-        self.solver.setup(P, self.q, A, lower, self.upper, **settings)
+        self.osqp = osqp.OSQP(algebra='builtin')  # named: probing for others costs 0.1 ms
+        self.osqp.setup(P, self.q, A, lower, self.upper, **settings)
+        # osqp.OSQP's update() and solve() add about 20 us of Python a call (a derivative cache,
+        # an info namespace of every field): its extension solver is called directly, with the
+        # same C calls (bounds are <= OSQP_INFTY already; tests/test_core_qp.py checks that the
+        # answers are those of the public methods, bit for bit).
+        self.solver = self.osqp._solver
+        # this solve's rows (place_rows): a, b, which are in use, where each kept row went
         self.a = np.zeros((C, 2))
         self.b = np.full(C, _INF)
+        self.keep = np.zeros(C, dtype=np.bool_)
+        self.place = np.zeros(C, dtype=np.int64)
+        self.y_start = np.zeros(C + 5)
 
 
 class SafetyQP:
@@ -389,41 +494,21 @@ class SafetyQP:
                 n_rows=k,
                 kept=kept,
             )
-        slots, anx, any_, bn = rows.out_slots[:k], rows.out_ax[:k], rows.out_ay[:k], rows.out_b[:k]
         un = np.asarray(u_nominal, dtype=float)
-        # each kept row's place in the layout: own rows at their slot, collision rows after
-        collision = slots >= 4
-        n_collision = int(np.count_nonzero(collision))
-        lay = self._layout(n_collision)
+        lay = self._layout(collision_rows(rows.out_slots, k))
         C = len(lay.group)
-        place = slots.copy()
-        place[collision] = 4 + np.arange(n_collision)
-        an = lay.a
-        an[:] = 0.0
-        an[place, 0] = anx
-        an[place, 1] = any_
-        bn_all = lay.b
-        bn_all[:] = _INF
-        bn_all[place] = bn
-        bn = bn_all
-        keep = np.zeros(C, dtype=bool)
-        keep[place] = True
-        group = lay.group
-        data = lay.A_data.copy()
-        data[lay.ux] = an[:, 0]
-        data[lay.uy] = an[:, 1]
-        lay.q[0] = -un[0]
-        lay.q[1] = -un[1]
-        ubounds = lay.upper
-        ubounds[:C] = bn
-        s = lay.solver
         if len(self._x_ws) == 2:  # the last answer came from the shortcut or the fallback
             self._x_ws = np.concatenate([self._x_ws, np.zeros(3)])
             self._y_ws = np.zeros(R + 5)
         # every stage starts from the last accepted answer (stages tried here accept nothing)
-        y_start = np.zeros(C + 5)
-        y_start[place] = self._y_ws[slots]
-        y_start[C:] = self._y_ws[R:]
+        an, bn, keep, group, ubounds = lay.a, lay.b, lay.keep, lay.group, lay.upper
+        place_rows(
+            *(rows.out_slots, rows.out_ax, rows.out_ay, rows.out_b, k),
+            *(an, bn, keep, lay.place, lay.A_data, lay.uy0, ubounds, self._y_ws, R, lay.y_start),
+        )
+        lay.q[0] = -un[0]
+        lay.q[1] = -un[1]
+        s = lay.solver
         iters = 0
         t_solve = 0.0
         stage_status = []
@@ -435,29 +520,27 @@ class SafetyQP:
                 break
             ubounds[C + 2 :] = _UB_STAGE[stage - 1]
             if stage == 1:  # one update for this step's data and the first stage's bounds
-                s.update(q=lay.q, Ax=data, u=ubounds)
+                s.update_data_vec(lay.q, None, ubounds)
+                s.update_data_mat(None, None, lay.A_data, None)
             else:
-                s.update(u=ubounds)
-            s.warm_start(x=self._x_ws, y=y_start)
+                s.update_data_vec(None, None, ubounds)
+            s.warm_start(self._x_ws, lay.y_start)
             t0 = time.perf_counter()
-            res = s.solve(raise_error=False)
+            s.solve()
             t_solve += time.perf_counter() - t0
-            iters += int(res.info.iter)
-            st = int(res.info.status_val)
+            info = s.info
+            iters += int(info.iter)
+            st = int(info.status_val)
             stage_status.append(st)
             if st in _ACCEPT:
-                x = np.array(res.x, dtype=float)
-                u_try = np.clip(x[:2], -U, U)
-                viol = an @ u_try - bn  # normalised violation per row (inf rows: -inf)
-                hard = _UB_STAGE[stage - 1][group] == 0.0
-                worst = viol[keep & hard].max(initial=-np.inf)
+                x = np.array(s.solution.x, dtype=float)
+                worst = worst_hard_row(
+                    an, bn, keep, group, _UB_STAGE[stage - 1], clip_box(x[0], U), clip_box(x[1], U)
+                )
                 if worst <= self.feas_tol:
                     x_acc = x
                     self._x_ws = x.copy()
-                    y = np.asarray(res.y, dtype=float)
-                    self._y_ws = np.zeros(R + 5)  # a row not in this problem has dual 0
-                    self._y_ws[slots] = y[place]
-                    self._y_ws[R:] = y[C:]
+                    self._y_ws = duals_by_slot(s.solution.y, lay.place, rows.out_slots, k, R, C)
                     stage_acc = stage
                     break
             if stage == 1 and self.policy == 'minimax':
@@ -493,13 +576,7 @@ class SafetyQP:
             applied = 'fallback'
             status = QPStatus.INFEASIBLE
             self._x_ws, self._y_ws = u_app, None
-        viol = an @ u_app - bn
-        slack = np.zeros(3)
-        for g in range(3):
-            m = keep & (group == g)
-            if m.any():
-                slack[g] = max(0.0, float(viol[m].max()))
-        max_violation = float(viol[keep].max(initial=-np.inf))
+        slack, max_violation = slack_and_violation(an, bn, keep, group, u_app[0], u_app[1])
         return QPResult(
             status=status,
             u=u_app,
