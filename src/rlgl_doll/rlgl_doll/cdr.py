@@ -17,6 +17,7 @@ those. A codec for any other field type is refused when it is made.
 from __future__ import annotations
 
 import importlib
+import operator
 import re
 import struct
 from types import SimpleNamespace
@@ -58,6 +59,14 @@ class _Run:
     def __init__(self):
         self.names, self.codes = [], []
         self._structs = {}
+        self._getter = None
+
+    def values_of(self, values: dict) -> tuple:
+        """The run's values in a dict, in order (one C call)."""
+        if self._getter is None:
+            getter = operator.itemgetter(*self.names)
+            self._getter = getter if len(self.names) > 1 else lambda d: (getter(d),)
+        return self._getter(values)
 
     def at(self, pos: int) -> struct.Struct:
         key = pos % 8
@@ -130,11 +139,13 @@ def _decode(plan, buf: memoryview, pos: int):
 
 
 def _encode(plan, values, out: bytearray) -> None:
-    get = values.get if isinstance(values, dict) else values.__getattribute__
+    is_dict = isinstance(values, dict)
+    get = values.get if is_dict else values.__getattribute__
     for kind, name, detail in plan:
         pos = len(out) - 4
         if kind == 'run':
-            out += detail.at(pos).pack(*[get(n) for n in detail.names])
+            row = detail.values_of(values) if is_dict else [get(n) for n in detail.names]
+            out += detail.at(pos).pack(*row)
         elif kind == 'sequence':
             array = np.asarray(get(name), detail)
             out += bytes(-pos % 4)
@@ -166,7 +177,7 @@ class Codec:
         self._plan = _plan(msg_class)
 
     def decode(self, data) -> SimpleNamespace:
-        buf = memoryview(data)
+        buf = data if isinstance(data, bytes) else memoryview(data)
         if bytes(buf[:4]) != _ENCAPSULATION:
             raise ValueError(
                 f'{self.type_name}: not little-endian CDR (header {bytes(buf[:4]).hex()})'

@@ -29,7 +29,7 @@ import numpy as np
 from rlgl_doll.schedule import LightState
 from rlgl_player.controller import Crowd, Player
 
-from .dynamics import zoh_step
+from .dynamics import zoh_coefficients, zoh_step
 from .referee import Referee, Status, Verdict, VerdictKind
 from .scenario import Scenario
 from .trajectory import Trajectory
@@ -50,6 +50,7 @@ class World:
             scenario.schedule, scenario.finish_y, scenario.speed_tol, scenario.duration
         )
         self.dt = float(scenario.dt)
+        self._zoh = zoh_coefficients(self.kappa, self.dt)  # kappa and dt never change
         self.step_index = 0
         self.t = 0.0
         self.positions = np.array([r.start for r in robots], dtype=float).reshape(-1, 2)
@@ -94,7 +95,7 @@ class World:
         for i in np.flatnonzero(self.status == Status.FAULT):
             u[i] = self.fault_input(i)
         u = np.clip(u, -self.accel_limits[:, None], self.accel_limits[:, None])
-        p_new, v_new = zoh_step(self.positions, self.velocities, u, self.kappa, self.dt)
+        p_new, v_new = zoh_step(self.positions, self.velocities, u, self.kappa, self.dt, self._zoh)
         self.positions = np.where(live[:, None], p_new, self.positions)
         self.velocities = np.where(live[:, None], v_new, 0.0)
         self.step_index += 1
