@@ -130,6 +130,30 @@ def test_rclpy_reads_what_encode_wrote(msg_class):
     check()
 
 
+PAIR_FIELDS = ('pair_ids', 'pair_h', 'pair_is_obstacle')
+
+
+def test_skipped_sequences_are_checked_not_read():
+    """decode(data, skip): every other field as decode reads it, the skipped ones absent; bytes
+    whose skipped sequence runs past the end are refused as without skip."""
+    codec = Codec(Command)
+
+    @given(commands())
+    def check(msg):
+        data = serialize_message(msg)
+        read = fields_of(codec.decode(data, skip=frozenset(PAIR_FIELDS)))
+        whole = fields_of(codec.decode(data))
+        assert read == {k: v for k, v in whole.items() if k not in PAIR_FIELDS}
+
+    check()
+    msg = Command(id=1, pair_ids=[2, 3], pair_h=[0.5, 0.25], pair_is_obstacle=[True, False])
+    end = len(codec.encode(msg))
+    data = serialize_message(msg)
+    for cut in range(end):
+        with pytest.raises(ValueError, match='Command'):
+            codec.decode(data[:cut], skip=frozenset(PAIR_FIELDS))
+
+
 def test_other_flat_messages_round_trip():
     for msg in (
         Verdict(id=3, kind=1, step=40, speed=0.25, reason='moved on red'),

@@ -106,9 +106,10 @@ def _plan(msg_class) -> list:
     return plan
 
 
-def _decode(plan, buf: memoryview, pos: int):
+def _decode(plan, buf, pos: int, skip=frozenset()):
     """(namespace of the fields, position after them); positions count from the end of the
-    4-byte encapsulation header, as CDR alignment does."""
+    4-byte encapsulation header, as CDR alignment does. Sequences named in skip are checked to
+    fit in buf, not read."""
     values = {}
     for kind, name, detail in plan:
         if kind == 'run':
@@ -121,9 +122,12 @@ def _decode(plan, buf: memoryview, pos: int):
             pos += 4
             if count:
                 pos += -pos % detail.itemsize
-                values[name] = np.frombuffer(buf, detail, count, 4 + pos)
+                if name not in skip:
+                    values[name] = np.frombuffer(buf, detail, count, 4 + pos)
+                elif len(buf) < 4 + pos + count * detail.itemsize:
+                    raise ValueError(f'sequence {name} runs past the end')
                 pos += count * detail.itemsize
-            else:
+            elif name not in skip:
                 values[name] = np.empty(0, detail)
         elif kind == 'string':
             pos += -pos % 4
@@ -134,7 +138,7 @@ def _decode(plan, buf: memoryview, pos: int):
             values[name] = bytes(buf[4 + pos : 4 + pos + size - 1]).decode()
             pos += size
         else:
-            values[name], pos = _decode(detail, buf, pos)
+            values[name], pos = _decode(detail, buf, pos, skip)
     return SimpleNamespace(**values), pos
 
 
@@ -165,10 +169,12 @@ def _encode(plan, values, out: bytearray) -> None:
 class Codec:
     """CDR bytes of one message type <-> its fields.
 
-    `decode(data)`: the fields as attributes of a namespace (nested messages as namespaces,
-    sequences as read-only numpy arrays viewing data); ValueError for bytes that are not this
-    message. `encode(values)`: the bytes of a message whose fields are given by a dict or read
-    as attributes of an object (a message of this type, for instance).
+    `decode(data, skip=())`: the fields as attributes of a namespace (nested messages as
+    namespaces, sequences as read-only numpy arrays viewing data); ValueError for bytes that are
+    not this message. The sequence fields named in skip are checked, not read (the namespace
+    has none of them): a reader that needs only the rest saves an array each.
+    `encode(values)`: the bytes of a message whose fields are given by a dict or read as
+    attributes of an object (a message of this type, for instance).
     """
 
     def __init__(self, msg_class):
@@ -176,14 +182,14 @@ class Codec:
         self.type_name = msg_class.__name__
         self._plan = _plan(msg_class)
 
-    def decode(self, data) -> SimpleNamespace:
+    def decode(self, data, skip=frozenset()) -> SimpleNamespace:
         buf = data if isinstance(data, bytes) else memoryview(data)
         if bytes(buf[:4]) != _ENCAPSULATION:
             raise ValueError(
                 f'{self.type_name}: not little-endian CDR (header {bytes(buf[:4]).hex()})'
             )
         try:
-            values, _ = _decode(self._plan, buf, 0)
+            values, _ = _decode(self._plan, buf, 0, skip)
         except (struct.error, ValueError) as exc:
             raise ValueError(
                 f'{self.type_name}: {len(buf)} bytes are not one of these messages ({exc})'

@@ -41,6 +41,8 @@ from rlgl_world.ros.markers import GameMarkers
 # /world/state out and Command in as CDR bytes (rlgl_doll.cdr: the graph's main cost otherwise).
 STATE_CODEC = Codec(WorldState)
 COMMAND_CODEC = Codec(Command)
+#: What the world does not read of a Command (the recorder keeps its bytes whole).
+UNREAD_COMMAND_FIELDS = frozenset({'pair_ids', 'pair_h', 'pair_is_obstacle'})
 CLOCK_CODEC = Codec(Clock)
 STATS_CODEC = Codec(GameStats)
 #: What the world sends each step; with the commands it hears, what it hands to on_message.
@@ -225,7 +227,7 @@ class WorldNode(Node):
         if self.on_message is not None:
             self.on_message(self._command_names[robot_id], data)
         try:
-            msg = COMMAND_CODEC.decode(data)
+            msg = COMMAND_CODEC.decode(data, skip=UNREAD_COMMAND_FIELDS)
         except ValueError as exc:
             msg = None
             reason = str(exc)
@@ -320,20 +322,27 @@ class WorldNode(Node):
         minima = self.summary.add(steps, t, P, V, status, qp_status)
         if not publish:
             return
-        for c in range(len(steps)):
-            stats = GameStats(
-                game_id=self.game_id,
-                step=int(steps[c]),
-                min_h1=float(minima.h1[c]),
-                min_h2=float(minima.h2[c]),
-                min_h3=float(minima.h3[c]),
-                min_h4=float(minima.h4[c]),
-                min_distance=float(minima.distance[c]),
-                playing=int(np.count_nonzero(status[c] == Status.PLAYING)),
-                eliminated=int(np.count_nonzero(status[c] == Status.ELIMINATED)),
-                finished=int(np.count_nonzero(status[c] == Status.FINISHED)),
+        counts = {
+            kind: np.count_nonzero(status == value, axis=1).tolist()
+            for kind, value in (
+                ('playing', Status.PLAYING),
+                ('eliminated', Status.ELIMINATED),
+                ('finished', Status.FINISHED),
             )
-            stats.header.stamp = stamp_of(float(t[c]))
+        }
+        for c in range(len(steps)):
+            stamp = stamp_of(float(t[c]))
+            stats = {
+                'header': {'stamp': {'sec': stamp.sec, 'nanosec': stamp.nanosec}, 'frame_id': ''},
+                'game_id': self.game_id,
+                'step': int(steps[c]),
+                'min_h1': float(minima.h1[c]),
+                'min_h2': float(minima.h2[c]),
+                'min_h3': float(minima.h3[c]),
+                'min_h4': float(minima.h4[c]),
+                'min_distance': float(minima.distance[c]),
+                **{kind: count[c] for kind, count in counts.items()},
+            }
             self._send(self._stats_pub, topics.STATS, STATS_CODEC.encode(stats))
 
     def game_summary(self, source: str = 'world node') -> dict:
