@@ -190,8 +190,11 @@ class WorldNode(Node):
         )
         if self._marker_every and (w.step_index % self._marker_every == 0 or self.done):
             green = self.scenario.schedule.phase_at(w.t).green
-            markers = self._markers(w.positions, w.status, green, stamp)
-            self._send(self._marker_pub, topics.MARKERS, serialize_message(markers))
+            self._send(
+                self._marker_pub,
+                topics.MARKERS,
+                self._markers(w.positions, w.status, green, stamp),
+            )
         if self.done:
             # No player answers the final state: summarized (and its stats sent) right away.
             self._keep_published_state(None)
