@@ -8,12 +8,13 @@ One run measures, each in a fresh process (so that peak memory is the run's own)
 - scaling: N = 22, 100, 456 (the field grows with N, scenario.field_for), through the graph with
   the players in one and in two processes, and in the engine. N = 22 plays the whole game;
   larger N a few seconds from t = 0 (100: 10 s, 456: 3 s), which is where the crowd is densest.
-Per run: real-time factor (simulated over wall seconds), the players' act time (p50, p95 over
-every act: the engine times each act, a player node reports it in Command.act_time), peak
-resident memory (the launcher's plus its largest worker's: the total for up to 2 processes)
-and bag bytes per robot-step. Machines here are shared and noisy, so the results are read as
-ratios of measurements taken in one run; they are written with the machine's description to
-bench/results.json (summarised in the README).
+Per run: real-time factor (simulated over wall seconds: for the graph from its first step, for
+the engine from the making of its players, in both with the compiled kernels loaded before), the
+players' act time (p50, p95 over every act: the engine times each act, a player node reports it
+in Command.act_time), peak resident memory (the launcher's plus its largest worker's: the total
+for up to 2 processes) and bag bytes per robot-step. Machines here are shared and noisy, so the
+results are read as ratios of measurements taken in one run; they are written with the machine's
+description to bench/results.json (summarised in the README).
 
 The soak plays short games back to back in this one process, engine games first and then
 node-graph games (`play_game`, each with its own rclpy context, executor, nodes and bag), and
@@ -211,6 +212,11 @@ def measure(mode: str, scenario, processes: int = 1) -> dict:
         return {**result, 'rtf': floor_steps_per_second(scenario.n_robots) * scenario.dt}
     with tempfile.TemporaryDirectory(prefix='rlgl-bench-') as tmp:
         if mode == 'engine':
+            from rlgl_player.controller import compile_step
+
+            # the process's one-off load of the compiled kernels, outside the game's wall time
+            # as in the graph (whose players load them before the first step)
+            compile_step(scenario.barrier)
             game = run_game(scenario)
             wall, bag_bytes, peak_kb = game.wall_time, None, peak_rss_kb()
         else:
