@@ -89,8 +89,8 @@ class StateMinima:
 
 
 def _smallest_per_state(values: np.ndarray) -> np.ndarray:
-    flat = values.reshape(len(values), -1)
-    return np.where(np.isnan(flat), np.inf, flat).min(axis=1)
+    """The smallest value of each state, NaN left out (inf for none): fmin passes NaN over."""
+    return np.fmin.reduce(values.reshape(len(values), -1), axis=1, initial=np.inf)
 
 
 class StateBarriers:
@@ -117,7 +117,10 @@ class StateBarriers:
         n = P.shape[1]
         dx = P[:, :, None, 0] - P[:, None, :, 0]
         dy = P[:, :, None, 1] - P[:, None, :, 1]
-        self.distance = np.sqrt(dx * dx + dy * dy)
+        # sqrt(dx * dx + dy * dy), in place: (C, N, N) arrays are the summary's main cost
+        np.multiply(dx, dx, out=dx)
+        dx += np.multiply(dy, dy, out=dy)
+        self.distance = np.sqrt(dx, out=dx)
         self.distance[:, np.arange(n), np.arange(n)] = np.inf
         if sc.barrier == 'braking':
             self.h1, h = braking.crowd_barriers(
@@ -232,20 +235,23 @@ class _Minimum:
         self.value, self.step, self.t, self.where = None, None, None, []
 
     def add(self, values: np.ndarray, steps, t) -> None:
-        finite = np.isfinite(values)
-        if not finite.any():
+        """values (C, ...) of C states; NaN and +-inf count as no value."""
+        per_state = np.fmin.reduce(values.reshape(len(values), -1), axis=1, initial=np.inf)
+        if np.isneginf(per_state).any():  # one pass over the chunk above, a second here
+            per_state = np.fmin.reduce(
+                np.where(np.isfinite(values), values, np.inf).reshape(len(values), -1),
+                axis=1,
+                initial=np.inf,
+            )
+        value = float(per_state.min(initial=np.inf))
+        if not np.isfinite(value) or (self.value is not None and value >= self.value):
             return
-        masked = np.where(finite, values, np.inf)
-        value = float(masked.min())
-        if self.value is not None and value >= self.value:
-            return
-        close = masked == value
-        s = int(np.flatnonzero(close.reshape(len(values), -1).any(axis=1))[0])
+        s = int(np.flatnonzero(per_state == value)[0])
         self.value, self.step, self.t, self.where = (
             value,
             int(steps[s]),
             float(t[s]),
-            np.argwhere(close[s]),
+            np.argwhere(values[s] == value),
         )
 
     def robots(self, ids) -> dict:
@@ -327,9 +333,7 @@ class SummaryBuilder:
         ):
             self._min[name].add(values, steps, t)
         below = {
-            name: (np.nan_to_num(values, nan=np.inf) < -VIOLATION_TOL)
-            .reshape(len(steps), -1)
-            .any(axis=1)
+            name: (values < -VIOLATION_TOL).reshape(len(steps), -1).any(axis=1)  # NaN: False
             for name, values in (
                 ('h1_x', b.h1[..., 0]),
                 ('h1_y', b.h1[..., 1]),
