@@ -22,6 +22,8 @@ def test_bench_writes_every_run_with_its_measurements(tmp_path):
             '2,3',
             '--scaling-duration',
             '0.5',
+            '--repeats',
+            '2',
             '--out',
             str(out),
         ],
@@ -34,6 +36,7 @@ def test_bench_writes_every_run_with_its_measurements(tmp_path):
     assert results['paper_game'].keys() == {'robots', 'processes', 'sim_s', 'wall_s', 'rtf'}
     assert results['paper_game']['sim_s'] == 1.0 and results['paper_game']['rtf'] > 0
     assert results['floor']['robots'] == 2 and results['floor']['rtf'] > 0
+    assert results['repeats'] == 2 and len(results['floor']['rtf_runs']) == 2
     assert results['engine'].keys() == {'robots', 'rtf', 'act_us_p50', 'act_us_p95'}
     assert 0 < results['engine']['act_us_p50'] <= results['engine']['act_us_p95']
     runs = {(r['robots'], r['mode'], r['processes']): r for r in results['scaling']}
@@ -43,10 +46,22 @@ def test_bench_writes_every_run_with_its_measurements(tmp_path):
     for (robots, mode, _), r in runs.items():
         assert r['sim_s'] == (1.0 if robots == 2 else 0.5)
         assert r['rtf'] > 0 and r['act_us_p50'] > 0 and r['peak_rss_mb'] > 0
+        assert len(r['rtf_runs']) == 2 and r['rtf'] == min(r['rtf_runs'])  # the lower median
         # a robot-step of 2 or 3 robots: the state's share and a command, tens to hundreds of bytes
         assert (r['bag_bytes_per_robot_step'] is None) == (mode == 'engine')
         assert mode == 'engine' or 50 < r['bag_bytes_per_robot_step'] < 5000
     assert '| robots | mode |' in result.stdout
+
+
+def test_bench_refuses_a_bad_repeat_count(tmp_path):
+    result = subprocess.run(
+        [sys.executable, '-m', 'rlgl_world.cli', 'bench', '--repeats', '0'],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 2
+    assert '--repeats 0: must be >= 1' in result.stderr
 
 
 def test_bench_refuses_a_bad_robot_count(tmp_path):

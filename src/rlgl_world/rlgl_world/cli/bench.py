@@ -13,8 +13,10 @@ the engine from the making of its players, in both with the compiled kernels loa
 players' act time (p50, p95 over every act: the engine times each act, a player node reports it
 in Command.act_time), peak resident memory (the launcher's plus its largest worker's: the total
 for up to 2 processes) and bag bytes per robot-step. Machines here are shared and noisy, so the
-results are read as ratios of measurements taken in one run; they are written with the machine's
-description to bench/results.json (summarised in the README).
+results are read as ratios of measurements taken in one run, and every configuration is run
+--repeats times (default 3), in rounds, and reported by its run of median real-time factor (with
+every run's rate in rtf_runs); they are written with the machine's description to
+bench/results.json (summarised in the README).
 
 The soak plays short games back to back in this one process, engine games first and then
 node-graph games (`play_game`, each with its own rclpy context, executor, nodes and bag), and
@@ -151,6 +153,12 @@ def main(argv=None) -> int:
         '10 s at 100, 3 s at 456)',
     )
     parser.add_argument(
+        '--repeats',
+        type=int,
+        default=3,
+        help='runs of each configuration; each is reported by its median (default 3)',
+    )
+    parser.add_argument(
         '--soak', action='store_true', help='play many short games in this process, measure leaks'
     )
     parser.add_argument(
@@ -166,6 +174,8 @@ def main(argv=None) -> int:
     try:
         if args.engine_games < 0 or args.graph_games < 0:
             raise ValueError('--engine-games and --graph-games must be >= 0')
+        if args.repeats < 1:
+            raise ValueError(f'--repeats {args.repeats}: must be >= 1')
         scenario = load_scenario(robots=robots, duration=duration)
     except ValueError as exc:
         print(f'rlgl bench: {exc}', file=sys.stderr)
@@ -184,7 +194,13 @@ def main(argv=None) -> int:
     except ValueError as exc:
         print(f'rlgl bench: --scaling {args.scaling}: {exc}', file=sys.stderr)
         return 2
-    return speed(scenario, scaling, args.scaling_duration, Path(args.out or 'bench/results.json'))
+    return speed(
+        scenario,
+        scaling,
+        args.scaling_duration,
+        args.repeats,
+        Path(args.out or 'bench/results.json'),
+    )
 
 
 #: Simulated seconds of the scaling runs of more robots than the paper's game.
@@ -258,38 +274,54 @@ def measure_apart(mode: str, scenario, processes: int = 1) -> dict:
         return pool.submit(measure, mode, scenario, processes).result()
 
 
-def speed(paper, scaling, scaling_duration, out: Path) -> int:
+def median_run(runs: list[dict]) -> dict:
+    """The run of median real-time factor (the lower one of an even count), with every run's
+    rate in ``rtf_runs``."""
+    ranked = sorted(runs, key=lambda r: r['rtf'])
+    return {**ranked[(len(ranked) - 1) // 2], 'rtf_runs': [r['rtf'] for r in runs]}
+
+
+def speed(paper, scaling, scaling_duration, repeats: int, out: Path) -> int:
+    """Every configuration measured `repeats` times, in rounds (each round measures every
+    configuration once, so that a slow spell of the machine falls on all of them alike); each
+    is reported by its run of median real-time factor."""
     wall0 = time.monotonic()
-    runs = []
+    configs = []  # (mode, scenario, processes)
     for n in scaling:
         if n == paper.n_robots:
             scenario = paper
         else:
             duration = scaling_duration or SCALING_SIM_S.get(n, max(3.0, min(20.0, 1000.0 / n)))
             scenario = load_scenario(robots=n, duration=duration)
-        for mode, processes in (('graph', 1), ('graph', 2), ('engine', 1)):
-            runs.append(measure_apart(mode, scenario, processes))
-
-    def paper_run(mode, processes=1):
-        return next(
-            (
-                r
-                for r in runs
-                if (r['robots'], r['mode'], r['processes']) == (paper.n_robots, mode, processes)
-            ),
-            None,
-        ) or measure_apart(mode, paper, processes)
-
-    game, engine = paper_run('graph'), paper_run('engine')
-    floor = measure_apart('floor', paper)
+        configs += [('graph', scenario, 1), ('graph', scenario, 2), ('engine', scenario, 1)]
+    if paper.n_robots not in scaling:
+        configs += [('graph', paper, 1), ('engine', paper, 1)]
+    configs.append(('floor', paper, 1))
+    measured = [[] for _ in configs]
+    for round_ in range(repeats):
+        print(f'round {round_ + 1} of {repeats}', flush=True)
+        for k, (mode, scenario, processes) in enumerate(configs):
+            measured[k].append(measure_apart(mode, scenario, processes))
+    results_of = {
+        (mode, scenario.n_robots, processes): median_run(measured[k])
+        for k, (mode, scenario, processes) in enumerate(configs)
+    }
+    game = results_of[('graph', paper.n_robots, 1)]
+    engine = results_of[('engine', paper.n_robots, 1)]
+    floor = results_of[('floor', paper.n_robots, 1)]
     results = {
         'date': datetime.datetime.now().isoformat(timespec='seconds'),
         'machine': machine(),
         'wall_s': time.monotonic() - wall0,
+        'repeats': repeats,
         'paper_game': {k: game[k] for k in ('robots', 'processes', 'sim_s', 'wall_s', 'rtf')},
-        'floor': {k: floor[k] for k in ('robots', 'rtf')},
+        'floor': {k: floor[k] for k in ('robots', 'rtf', 'rtf_runs')},
         'engine': {k: engine[k] for k in ('robots', 'rtf', 'act_us_p50', 'act_us_p95')},
-        'scaling': runs,
+        'scaling': [
+            results_of[(mode, scenario.n_robots, processes)]
+            for mode, scenario, processes in configs
+            if mode != 'floor' and scenario.n_robots in scaling
+        ],
     }
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=2) + '\n')
@@ -298,14 +330,24 @@ def speed(paper, scaling, scaling_duration, out: Path) -> int:
     return 0
 
 
+def spread(rates) -> str:
+    """' (lowest-highest)' of several runs' rates; nothing for one."""
+    return f' ({min(rates):.2f}-{max(rates):.2f})' if len(rates) > 1 else ''
+
+
 def format_speed(results: dict) -> str:
     """The results as the README's markdown."""
     game, floor, engine = results['paper_game'], results['floor'], results['engine']
+    by_config = {(r['robots'], r['mode'], r['processes']): r for r in results['scaling']}
+    game_runs = by_config.get((game['robots'], 'graph', 1), {}).get('rtf_runs', [])
     lines = [
-        f'Paper game through the graph, one process, recorded: real-time factor '
-        f'{game["rtf"]:.2f} ({game["sim_s"]:g} s in {game["wall_s"]:.1f} s); the bare graph of '
-        f'the same shape (floor): {floor["rtf"]:.2f}; the engine: {engine["rtf"]:.2f}, act '
-        f'p50 {engine["act_us_p50"]:.1f} us, p95 {engine["act_us_p95"]:.1f} us.',
+        f'Medians of {results["repeats"]} runs each (lowest-highest in brackets). Paper game '
+        f'through the graph, one process, recorded: real-time factor {game["rtf"]:.2f}'
+        f'{spread(game_runs)}, {game["sim_s"]:g} s in {game["wall_s"]:.1f} s; the bare graph of '
+        f'the same shape '
+        f'(floor): {floor["rtf"]:.2f}{spread(floor["rtf_runs"])}; the engine: '
+        f'{engine["rtf"]:.2f}, act p50 {engine["act_us_p50"]:.1f} us, p95 '
+        f'{engine["act_us_p95"]:.1f} us.',
         '',
         '| robots | mode | processes | sim s | real-time factor | act p50 us | peak RSS MB '
         '| bag bytes / robot-step |',
@@ -316,8 +358,8 @@ def format_speed(results: dict) -> str:
             '' if r['bag_bytes_per_robot_step'] is None else f'{r["bag_bytes_per_robot_step"]:.0f}'
         )
         lines.append(
-            f'| {r["robots"]} | {r["mode"]} | {r["processes"]} | {r["sim_s"]:g} | {r["rtf"]:.2f} '
-            f'| {r["act_us_p50"]:.1f} | {r["peak_rss_mb"]:.0f} | {bag} |'
+            f'| {r["robots"]} | {r["mode"]} | {r["processes"]} | {r["sim_s"]:g} | {r["rtf"]:.2f}'
+            f'{spread(r["rtf_runs"])} | {r["act_us_p50"]:.1f} | {r["peak_rss_mb"]:.0f} | {bag} |'
         )
     return '\n'.join(lines)
 
