@@ -344,8 +344,7 @@ def format_speed(results: dict) -> str:
         f'Medians of {results["repeats"]} runs each (lowest-highest in brackets). Paper game '
         f'through the graph, one process, recorded: real-time factor {game["rtf"]:.2f}'
         f'{spread(game_runs)}, {game["sim_s"]:g} s in {game["wall_s"]:.1f} s; the bare graph of '
-        f'the same shape '
-        f'(floor): {floor["rtf"]:.2f}{spread(floor["rtf_runs"])}; the engine: '
+        f'the same shape (floor): {floor["rtf"]:.2f}{spread(floor["rtf_runs"])}; the engine: '
         f'{engine["rtf"]:.2f}, act p50 {engine["act_us_p50"]:.1f} us, p95 '
         f'{engine["act_us_p95"]:.1f} us.',
         '',

@@ -236,13 +236,9 @@ class _Minimum:
 
     def add(self, values: np.ndarray, steps, t) -> None:
         """values (C, ...) of C states; NaN and +-inf count as no value."""
-        per_state = np.fmin.reduce(values.reshape(len(values), -1), axis=1, initial=np.inf)
+        per_state = _smallest_per_state(values)
         if np.isneginf(per_state).any():  # one pass over the chunk above, a second here
-            per_state = np.fmin.reduce(
-                np.where(np.isfinite(values), values, np.inf).reshape(len(values), -1),
-                axis=1,
-                initial=np.inf,
-            )
+            per_state = _smallest_per_state(np.where(np.isfinite(values), values, np.inf))
         value = float(per_state.min(initial=np.inf))
         if not np.isfinite(value) or (self.value is not None and value >= self.value):
             return

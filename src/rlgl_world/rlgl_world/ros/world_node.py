@@ -165,7 +165,7 @@ class WorldNode(Node):
         stamp = stamp_of(w.t)
         self._send(self._clock_pub, topics.CLOCK, CLOCK_CODEC.encode({'clock': stamp}))
         state = {
-            'header': {'stamp': {'sec': stamp.sec, 'nanosec': stamp.nanosec}, 'frame_id': ''},
+            'header': {'stamp': stamp, 'frame_id': ''},
             'game_id': self.game_id,
             'step': w.step_index,
             'time': w.t,
@@ -334,9 +334,8 @@ class WorldNode(Node):
             )
         }
         for c in range(len(steps)):
-            stamp = stamp_of(float(t[c]))
             stats = {
-                'header': {'stamp': {'sec': stamp.sec, 'nanosec': stamp.nanosec}, 'frame_id': ''},
+                'header': {'stamp': stamp_of(float(t[c])), 'frame_id': ''},
                 'game_id': self.game_id,
                 'step': int(steps[c]),
                 'min_h1': float(minima.h1[c]),
