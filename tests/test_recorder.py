@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -418,20 +419,34 @@ KILLED_WRITER = textwrap.dedent("""
         message.header.stamp.sec = step
         publisher.publish(message)
     spin_until(lambda: recorder.counts[topic] == 25)
-    print('RECORDED', flush=True)
+    print('RECORDED', recorder.writer_pid, flush=True)
     time.sleep(60)
 """)
 
 
-def test_a_killed_recorder_leaves_every_flushed_message_readable(tmp_path):
-    bag = tmp_path / 'killed'
+def start_killed_writer(bag):
+    """The KILLED_WRITER script, in a session of its own, once it has recorded: (process, the
+    pid of its bag writer process)."""
     process = subprocess.Popen(
-        [sys.executable, '-c', KILLED_WRITER, str(bag)], stdout=subprocess.PIPE, text=True
+        [sys.executable, '-c', KILLED_WRITER, str(bag)],
+        stdout=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
     )
+    words = process.stdout.readline().split()
+    if words[:1] != ['RECORDED']:
+        process.kill()
+        process.wait(timeout=10)
+        pytest.fail('the recording process did not get to record')
+    return process, int(words[1])
+
+
+def test_a_killed_recorder_leaves_every_flushed_message_readable(tmp_path):
+    """The game's process and the bag's writer killed together (SIGKILL to the process group)."""
+    bag = tmp_path / 'killed'
+    process, _ = start_killed_writer(bag)
     try:
-        line = process.stdout.readline()
-        assert line.strip() == 'RECORDED', 'the writer did not get to record'
-        os.kill(process.pid, signal.SIGKILL)
+        os.killpg(process.pid, signal.SIGKILL)
     finally:
         process.kill()
         process.wait(timeout=10)
@@ -479,6 +494,32 @@ def test_a_killed_recorder_leaves_every_flushed_message_readable(tmp_path):
         assert [(t, reader.deserialize(d, c.msgtype).step) for c, t, d in reader.messages()] == [
             (s * 1_000_000_000, s) for s in range(1, 21)
         ]
+
+
+def test_a_killed_game_process_leaves_a_finished_bag(tmp_path):
+    """The game's process alone killed: its writer process finishes the bag (footer,
+    metadata.yaml) with everything it was handed, every flushed message at least."""
+    bag = tmp_path / 'killed'
+    process, writer_pid = start_killed_writer(bag)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait(timeout=10)
+    deadline = time.monotonic() + 30
+    while writer_pid_alive(writer_pid):
+        assert time.monotonic() < deadline, 'the writer process did not end'
+        time.sleep(0.05)
+    with Reader(bag) as reader:
+        store = bag_types.typestore_from_bag(bag)
+        steps = [store.deserialize_cdr(d, c.msgtype).step for c, _, d in reader.messages()]
+    # 21-25 were recorded after the last flush: handed over only if a flush or batch came since
+    assert steps in [list(range(1, last + 1)) for last in range(20, 26)], steps
+
+
+def writer_pid_alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return Path(f'/proc/{pid}/stat').read_text().split()[2] != 'Z'  # a zombie has ended
 
 
 def test_flush_is_what_makes_a_killed_bag_readable(ros, tmp_path):

@@ -16,6 +16,7 @@ import os
 import re
 import resource
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -23,13 +24,17 @@ from unittest import mock
 
 import pytest
 from ros_support import reliable
+from rosbags.rosbag2 import WriterError
 
+from rlgl_doll.cdr import Codec
+from rlgl_doll.qos import qos
 from rlgl_doll.topics import Topic
 from rlgl_msgs.msg import WorldState
 from rlgl_world.core.scenario_file import load_scenario
 from rlgl_world.offline import bag_types
+from rlgl_world.offline.bag_file import BagFile, BagWriterProcess, ConnectionSpec
 from rlgl_world.ros import launcher
-from rlgl_world.ros.recorder import BagRecorder, RecordingFailed, check_out_dir
+from rlgl_world.ros.recorder import BagRecorder, RecordingFailed, check_out_dir, qos_to_rosbags
 
 
 def can_mount() -> bool:
@@ -211,6 +216,80 @@ class FailingFile:
 TOPIC = Topic('/storage/state', 'rlgl_msgs/msg/WorldState', latched=False, depth=100)
 
 
+def bag_file(path):
+    """A BagFile of TOPIC, in this process, to break its file under it."""
+    store = bag_types.jazzy_typestore()
+    spec = ConnectionSpec(
+        TOPIC.name,
+        TOPIC.type_name,
+        store.generate_msgdef(TOPIC.type_name, ros_version=2)[0],
+        store.hash_rihs01(TOPIC.type_name),
+        qos_to_rosbags(qos(TOPIC)),
+    )
+    return BagFile(path, [spec])
+
+
+def write_states(bag, steps):
+    codec = Codec(WorldState)
+    for step in steps:
+        msg = WorldState(step=step)
+        msg.header.stamp.sec = step
+        bag.write(0, step * 1_000_000_000, codec.encode(msg))
+
+
+def steps_in(bag_dir, ends=None):
+    store = bag_types.typestore_from_bag(bag_dir)
+    return [
+        store.deserialize_cdr(m.data, m.msgtype).step
+        for m in bag_types.iter_raw_messages(bag_dir, ends)
+    ]
+
+
+def test_a_failing_write_stops_the_writing_and_keeps_what_was_flushed(tmp_path):
+    bag = bag_file(tmp_path / 'bag')
+    write_states(bag, range(1, 11))
+    bag.flush()
+    assert bag.progress() == ([10], 10_000_000_000, None)
+    storage = bag._writer.storage
+    storage.bio = FailingFile(storage.bio)
+    write_states(bag, range(11, 21))
+    assert bag.counts == [20]  # in the writer's chunk, not on disk
+    bag.flush()  # the disk is full: writing stops, nothing raised
+    assert isinstance(bag.failure, OSError) and bag.failure.errno == errno.ENOSPC
+    write_states(bag, [21])
+    assert bag.counts == [20]  # no longer written
+    assert bag.progress().flushed_ns == 10_000_000_000
+    bag.close()  # never raises; closes the file as it is
+    bag.close()
+    assert not (tmp_path / 'bag' / 'metadata.yaml').exists()
+    ends = []
+    assert steps_in(tmp_path / 'bag', ends) == list(range(1, 11))
+    assert ends[0].problem.endswith('without the MCAP footer: cut off')
+
+
+def test_a_disk_full_at_close_is_reported_too(tmp_path):
+    """The footer and summary are written on close: a failure there is the game's too."""
+    bag = bag_file(tmp_path / 'bag')
+    write_states(bag, range(1, 6))
+    bag.flush()
+    storage = bag._writer.storage
+    storage.bio = FailingFile(storage.bio)
+    bag.close()
+    assert bag.failure.errno == errno.ENOSPC
+    assert not (tmp_path / 'bag' / 'metadata.yaml').exists()
+    assert steps_in(tmp_path / 'bag') == list(range(1, 6))
+
+
+def test_a_disk_full_before_the_first_flush_leaves_nothing(tmp_path):
+    bag = bag_file(tmp_path / 'bag')
+    storage = bag._writer.storage
+    storage.bio = FailingFile(storage.bio)
+    write_states(bag, range(1, 6))
+    bag.close()
+    assert bag.progress() == ([5], None, bag.failure) and bag.failure is not None
+    assert steps_in(tmp_path / 'bag') == []
+
+
 def record(ros, recorder, publisher, steps):
     for step in steps:
         msg = WorldState(step=step)
@@ -219,7 +298,7 @@ def record(ros, recorder, publisher, steps):
     ros.spin_until(lambda: recorder.counts[TOPIC.name] >= steps[-1], timeout=10)
 
 
-def test_a_failing_write_stops_the_recording_and_keeps_what_was_flushed(ros, tmp_path):
+def test_a_killed_writer_process_stops_the_recording_and_keeps_what_was_flushed(ros, tmp_path):
     node = ros.node('storage_fault')
     recorder = BagRecorder(node, tmp_path / 'bag', [TOPIC], flush_period=None)
     publisher = node.create_publisher(WorldState, TOPIC.name, reliable(100))
@@ -227,53 +306,32 @@ def test_a_failing_write_stops_the_recording_and_keeps_what_was_flushed(ros, tmp
     record(ros, recorder, publisher, range(1, 11))
     recorder.flush()
     recorder.check()  # nothing failed yet
-    storage = recorder._writer.storage
-    storage.bio = FailingFile(storage.bio)
+    os.kill(recorder.writer_pid, signal.SIGKILL)
     record(ros, recorder, publisher, range(11, 21))
-    assert recorder.counts[TOPIC.name] == 20  # in the writer's chunk, not on disk
-    recorder.flush()  # the disk is full: recording stops, nothing raised inside rclpy
+    recorder.flush()  # learns it, raises nothing inside rclpy
     assert isinstance(recorder.failure, OSError)
     publisher.publish(WorldState(step=21))
     ros.spin_until(lambda: False, timeout=0.5)
     assert recorder.counts[TOPIC.name] == 20  # no longer recorded
     with pytest.raises(RecordingFailed) as exc:
         recorder.check()
-    assert 'No space left on device' in str(exc.value)
+    assert f'the bag writer process {recorder.writer_pid} was killed by SIGKILL' in str(exc.value)
     assert 'every message up to sim time t = 10.00 s' in str(exc.value)
-    recorder.close()  # never raises; closes the file as it is
+    recorder.close()  # never raises
     recorder.close()
     assert not (tmp_path / 'bag' / 'metadata.yaml').exists()
-    ends = []
-    steps = [
-        bag_types.typestore_from_bag(tmp_path / 'bag').deserialize_cdr(m.data, m.msgtype).step
-        for m in bag_types.iter_raw_messages(tmp_path / 'bag', ends)
-    ]
-    assert steps == list(range(1, 11))
-    assert ends[0].problem.endswith('without the MCAP footer: cut off')
+    assert steps_in(tmp_path / 'bag') == list(range(1, 11))
 
 
-def test_a_disk_full_at_close_is_reported_too(ros, tmp_path):
-    """The footer and summary are written on close: a failure there is the game's too."""
-    node = ros.node('storage_fault_close')
-    recorder = BagRecorder(node, tmp_path / 'bag', [TOPIC], flush_period=None)
-    publisher = node.create_publisher(WorldState, TOPIC.name, reliable(100))
-    assert ros.spin_until(lambda: publisher.get_subscription_count() > 0)
-    record(ros, recorder, publisher, range(1, 6))
-    recorder.flush()
-    storage = recorder._writer.storage
-    storage.bio = FailingFile(storage.bio)
-    recorder.close()
-    with pytest.raises(RecordingFailed, match='No space left on device'):
-        recorder.check()
-    assert not (tmp_path / 'bag' / 'metadata.yaml').exists()
-    assert len(list(bag_types.iter_raw_messages(tmp_path / 'bag'))) == 5
-
-
-def test_a_disk_full_before_the_first_flush_says_the_bag_holds_nothing(ros, tmp_path):
-    node = ros.node('storage_fault_early')
-    recorder = BagRecorder(node, tmp_path / 'bag', [TOPIC], flush_period=None)
-    storage = recorder._writer.storage
-    storage.bio = FailingFile(storage.bio)
+def test_a_writer_lost_before_the_first_flush_says_the_bag_holds_nothing(ros, tmp_path):
+    recorder = BagRecorder(ros.node('storage_fault_early'), tmp_path / 'bag', [TOPIC])
+    os.kill(recorder.writer_pid, signal.SIGKILL)
     recorder.close()
     with pytest.raises(RecordingFailed, match='No message was flushed before: the bag holds none'):
         recorder.check()
+
+
+def test_a_writer_process_that_cannot_open_the_bag_says_why(tmp_path):
+    (tmp_path / 'bag').mkdir()
+    with pytest.raises(WriterError, match=f'{tmp_path / "bag"} exists already'):
+        BagWriterProcess(tmp_path / 'bag', [])

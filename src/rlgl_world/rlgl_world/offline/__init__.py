@@ -1,1 +1,2 @@
-"""Recorded games read back and drawn, with rosbags, mcap and matplotlib: no rclpy."""
+"""Bags written (the recorder's writer process), read back and drawn, with rosbags, mcap and
+matplotlib: no rclpy."""

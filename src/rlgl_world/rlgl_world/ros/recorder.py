@@ -10,10 +10,16 @@ std_msgs/Header or a builtin_interfaces/Time (Light, Schedule, WorldState, Comma
 Verdict, rosgraph_msgs/Clock) it is read straight from the CDR bytes; other types get the
 latest simulation time seen so far on any stamped topic (0 before the first one).
 
+The bag is written by a process of its own (offline/bag_file.py): the recorder stamps each
+message and hands it over in batches of BATCH, so the game's thread pays about a list append a
+message instead of rosbags' writing. A game process that dies leaves a finished bag: the
+writer process writes what it got and closes it (what the recorder still held, fewer than
+BATCH messages since the last flush, is lost).
+
 Incremental writing: rosbags' MCAP writer keeps messages in an in-memory chunk and writes
-it only when it exceeds 1 MiB or on close; a killed process would lose everything. So the
-recorder closes the pending chunk and flushes the file every `flush_period` seconds (wall
-time). A bag whose recorder was killed has no metadata.yaml and no MCAP footer: rosbags'
+it only when it exceeds 1 MiB or on close; a killed writer would lose everything. So the
+recorder has the pending chunk written and the file flushed every `flush_period` seconds (wall
+time). A bag whose writer was killed has no metadata.yaml and no MCAP footer: rosbags'
 readers refuse it, but mcap's sequential reader (and
 rlgl_world.offline.bag_types.iter_raw_messages) reads every chunk that reached the disk.
 
@@ -21,9 +27,10 @@ Storage faults: the bag directory is checked before anything is recorded (`check
 must be new or empty, and a file must be creatable and writable there). A write that fails
 later (disk full, a file-size limit, an I/O error) stops the recording where it is, never
 raising inside an rclpy callback: the file keeps every chunk flushed before, and is closed
-without its footer and metadata.yaml, as a killed recorder's would be, so `./rlgl analyze`
-reads it up to the last flushed message. `failure` holds the error and `check()` raises it
-as RecordingFailed, which the launcher does between spins.
+without its footer and metadata.yaml, as a killed writer's would be, so `./rlgl analyze`
+reads it up to the last flushed message. The recorder learns of it at the next flush;
+`failure` holds the error and `check()` raises it as RecordingFailed, which the launcher does
+between spins. A writer process that dies is such a failure too.
 """
 
 from __future__ import annotations
@@ -46,14 +53,14 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from rosbags.typesys.store import Typestore
 
 from rlgl_doll.qos import qos
 from rlgl_doll.topics import Topic
+from rlgl_world.offline.bag_file import BagWriterProcess, ConnectionSpec
 from rlgl_world.offline.bag_types import jazzy_typestore
 
-BAG_VERSION = 9
+BATCH = 256  # messages handed to the writer process at a time (and at every flush)
 TIME_TYPE = 'builtin_interfaces/msg/Time'
 
 
@@ -168,7 +175,7 @@ class BagRecorder:
       is created.
     typestore: where message definitions come from (default: Jazzy + installed rlgl_msgs).
     flush_period: wall seconds between chunk flushes (None: only rosbags' 1 MiB chunks).
-    tap: called as tap(topic, data, timestamp_ns) with every message once it is written (the
+    tap: called as tap(topic, data, timestamp_ns) with every message once it is recorded (the
       live Foxglove view is fed this way, without subscriptions of its own). A tap that raises
       is logged and dropped; recording goes on.
     fed: names of topics among `topics` that the caller hands over with `record(topic, data)`
@@ -216,25 +223,30 @@ class BagRecorder:
         self._flushed_ns = None  # the latest stamp on disk, as of the last flush
         self.failure: OSError | None = None
         self._counts = {spec.name: 0 for spec in specs}
-        self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
-        # zstd inside each MCAP chunk, as rosbag2's MCAP presets do: a game's bag is about 6
-        # times smaller for a few microseconds a step; readers decompress chunk by chunk.
-        self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-        self._writer.open()
-        self._dirty = False
+        self._pending = []  # (connection index, timestamp, data) not yet sent to the writer
+        definitions = {
+            name: (store.generate_msgdef(name, ros_version=2)[0], store.hash_rihs01(name))
+            for name in {spec.type_name for spec in specs}
+        }
+        self._writer = BagWriterProcess(
+            self.path,
+            [
+                ConnectionSpec(
+                    spec.name,
+                    spec.type_name,
+                    *definitions[spec.type_name],
+                    qos_to_rosbags(qos(spec)),
+                )
+                for spec in specs
+            ],
+        )
         self._subscriptions = []
         self._fed = {}  # topic name -> its writer callback, for record()
         self._timer = None
         try:
-            for spec in specs:
-                connection = self._writer.add_connection(
-                    spec.name,
-                    spec.type_name,
-                    typestore=store,
-                    offered_qos_profiles=[qos_to_rosbags(qos(spec))],
-                )
+            for index, spec in enumerate(specs):
                 stamped = starts_with_time(store, spec.type_name)
-                callback = self._callback(spec.name, connection, stamped)
+                callback = self._callback(spec.name, index, stamped)
                 if spec.name in fed:
                     self._fed[spec.name] = callback
                     continue
@@ -243,11 +255,8 @@ class BagRecorder:
                         classes[spec.name], spec.name, callback, qos(spec), raw=True
                     )
                 )
-            self._flushable = all(
-                hasattr(self._writer.storage, a) for a in ('close_chunk', 'chunk', 'bio')
-            )
             if flush_period is not None:
-                if not self._flushable:
+                if not self._writer.flushable:
                     node.get_logger().warning(
                         'rosbags MCAP writer internals changed: no incremental flushing'
                     )
@@ -257,11 +266,11 @@ class BagRecorder:
                     )
         except BaseException:
             self._teardown()
-            with suppress(Exception):
-                self._writer.abort()
+            with suppress(OSError):
+                self._writer.close()
             raise
 
-    def _callback(self, topic: str, connection, stamped: bool):
+    def _callback(self, topic: str, index: int, stamped: bool):
         def on_message(data: bytes) -> None:
             with self._lock:
                 if self._closed or self.failure is not None:
@@ -271,13 +280,10 @@ class BagRecorder:
                     self._latest_ns = max(self._latest_ns, timestamp)
                 else:
                     timestamp = self._latest_ns
-                try:  # the writer goes to disk when its chunk passes 1 MiB
-                    self._writer.write(connection, timestamp, data)
-                except OSError as exc:
-                    self.failure = exc
-                    return
+                self._pending.append((index, timestamp, data))
                 self._counts[topic] += 1
-                self._dirty = True
+                if len(self._pending) >= BATCH:
+                    self._send_pending()
             if self._tap is not None:
                 try:
                     self._tap(topic, data, timestamp)
@@ -290,6 +296,16 @@ class BagRecorder:
 
         return on_message
 
+    def _send_pending(self) -> None:
+        """(with the lock held) The pending messages to the writer process."""
+        if not self._pending:
+            return
+        batch, self._pending = self._pending, []
+        try:
+            self._writer.write(batch)
+        except OSError as exc:  # the writer process is gone
+            self.failure = exc
+
     def record(self, topic: str, data: bytes) -> None:
         """Record one message of a fed topic (CDR bytes), as a subscription would have."""
         callback = self._fed.get(topic)
@@ -299,7 +315,7 @@ class BagRecorder:
 
     @property
     def counts(self) -> dict[str, int]:
-        """Messages recorded per topic so far (final after close)."""
+        """Messages recorded per topic so far (final after close: what the bag holds)."""
         with self._lock:
             return dict(self._counts)
 
@@ -307,22 +323,29 @@ class BagRecorder:
     def closed(self) -> bool:
         return self._closed
 
+    @property
+    def writer_pid(self) -> int:
+        """The process id of the bag's writer process."""
+        return self._writer.pid
+
+    def _update(self, progress) -> None:
+        """(with the lock held) What the writer process says the bag holds."""
+        self._flushed_ns = progress.flushed_ns
+        if progress.failure is not None:
+            self.failure = progress.failure
+
     def flush(self) -> None:
-        """Write the pending chunk to the file and flush it, so a killed process leaves it
-        readable."""
+        """Have every message so far written and the pending chunk flushed to the file, so a
+        killed writer leaves them readable; learn of a write that failed."""
         with self._lock:
-            if self._closed or self.failure is not None or not self._dirty or not self._flushable:
+            if self._closed or self.failure is not None:
                 return
-            storage = self._writer.storage
-            try:
-                if storage.chunk.msgs:
-                    storage.close_chunk()
-                storage.bio.flush()
-            except OSError as exc:
-                self.failure = exc
-                return
-            self._flushed_ns = self._latest_ns
-            self._dirty = False
+            self._send_pending()
+            if self.failure is None:
+                try:
+                    self._update(self._writer.flush())
+                except OSError as exc:
+                    self.failure = exc
 
     def check(self) -> None:
         """RecordingFailed, saying what happened and what the bag holds, if a write failed."""
@@ -358,15 +381,15 @@ class BagRecorder:
         self._teardown()
         with self._lock:
             if self.failure is None:
-                try:
-                    self._writer.close()
-                    return
-                except OSError as exc:
-                    self.failure = exc
-            # No footer, no metadata.yaml: what reached the disk stays, as after a kill. The
-            # buffered rest may fail to write again; the file is closed all the same.
-            with suppress(OSError):
-                self._writer.abort()
+                self._send_pending()
+            try:
+                progress = self._writer.close()
+            except OSError as exc:
+                self.failure = self.failure or exc
+                return
+            self._update(progress)
+            names = list(self._counts)
+            self._counts = dict(zip(names, progress.counts, strict=True))
 
     def __enter__(self) -> BagRecorder:
         return self
