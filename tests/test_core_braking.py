@@ -109,7 +109,7 @@ def step(p, v, u, kappa, tau=DT):
 def crowd_rows(i, ids, P, V, U, dead=None, faulted=None, speed_limit=2.0):
     """Every row robot i builds (braking.step_rows), unfiltered: A (n, 2), b (n,), slots, and the
     step's outputs (h1_x, h1_y, h3_x, h3_y, h2_min, h4_min, n, k, worst, low_x, high_x, low_y,
-    high_y)."""
+    high_y, pair_ids, pair_h, pair_is_obstacle)."""
     N = len(ids)
     rows = RowBuffers(4 + N - 1 + 4)
     dead = np.zeros(N, bool) if dead is None else np.asarray(dead, bool)
@@ -361,9 +361,9 @@ def test_backup_braking_meets_every_row_at_once(n, seed):
     rng = np.random.default_rng(seed)
     ids, P, V, U, dead, faulted = random_crowd(rng, n)
     A, b, slots, out = crowd_rows(0, ids, P, V, U, dead, faulted)
-    low_x, high_x, low_y, high_y = out[9:]
+    low_x, high_x, low_y, high_y = out[9:13]
     assert low_x <= high_x and low_y <= high_y
-    u = np.array(braking.backup_braking(*V[0], U[0], *out[9:]))
+    u = np.array(braking.backup_braking(*V[0], U[0], *out[9:13]))
     assert np.all(np.abs(u) <= U[0])
     own = (slots != 2) & (slots != 3)
     assert np.all(A[own] @ u <= b[own] + 1e-12)
@@ -552,7 +552,7 @@ def one_step(rng, target_h):
         A, b, slots, out = crowd_rows(i, [1, 2], P, V, U, speed_limit=2.5)
         low = np.array([out[9], out[11]])
         high = np.array([out[10], out[12]])
-        u = np.array(braking.backup_braking(*V[i], U[i], *out[9:]))
+        u = np.array(braking.backup_braking(*V[i], U[i], *out[9:13]))
         d = rng.uniform(-U[i], U[i], 2) - u
         lam = 1.0
         for a_r, b_r in zip(A, b):

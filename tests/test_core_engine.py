@@ -9,7 +9,7 @@ from rlgl_world.core.engine import World, run_game
 from rlgl_world.core.referee import Status, VerdictKind
 from rlgl_world.core.scenario import Scenario
 from rlgl_world.core.scenario_file import load_scenario
-from rlgl_world.core.summary import format_summary, summarize
+from rlgl_world.core.summary import StateBarriers, format_summary, summarize
 
 SHORT_GAME = Path(__file__).parent / 'data' / 'short_game.yaml'
 
@@ -230,3 +230,36 @@ def test_main_plays_the_barrier_family_asked_for(capsys):
     with pytest.raises(SystemExit):
         main(['--barrier', 'ecbf'])
     assert "invalid choice: 'ecbf'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('barrier', ['paper', 'braking'])
+def test_the_pairs_an_act_reports_are_neighbours_with_their_barrier_values(barrier):
+    """Every (id, h) a player reports for the rows in its QP is another robot, once, with the
+    pair barrier StateBarriers recomputes from the state (h2 to a robot that acts, h4 to an
+    obstacle). The braking family's guard rows once came out as pairs of robot index 0 with
+    h = 0."""
+    scenario = load_scenario(robots=22, duration=3.0, barrier=barrier)
+    acts = []
+    game = run_game(scenario, on_act=lambda s, rid, r: acts.append((s, rid, r)))
+    ids = [int(rid) for rid in game.ids]
+    index = {rid: i for i, rid in enumerate(ids)}
+    barriers = StateBarriers(
+        scenario,
+        ids,
+        [r.speed_limit for r in scenario.robots()],
+        [r.accel_limit for r in scenario.robots()],
+        game.positions,
+        game.velocities,
+        game.status,
+    )
+    reported = 0
+    for s, rid, result in acts:
+        pair_ids = result.pair_ids.tolist()
+        assert len(set(pair_ids)) == len(pair_ids) and rid not in pair_ids, (s, rid, pair_ids)
+        i = index[rid]
+        for j_id, h, obstacle in zip(pair_ids, result.pair_h, result.pair_obstacle, strict=True):
+            j = index[j_id]
+            expected = (barriers.h4 if obstacle else barriers.h2)[s, i, j]
+            assert h == pytest.approx(expected, rel=1e-12, abs=1e-12), (s, rid, j_id)
+        reported += len(pair_ids)
+    assert reported > 100  # the game brings robots close enough for pair rows to bind

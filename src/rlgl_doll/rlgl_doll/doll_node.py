@@ -13,6 +13,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from rlgl_doll import topics
+from rlgl_doll.cdr import Codec
 from rlgl_doll.entry import run_node, startup_parameter
 from rlgl_doll.qos import qos
 from rlgl_doll.schedule import Schedule
@@ -20,6 +21,7 @@ from rlgl_msgs.msg import Light
 from rlgl_msgs.msg import Schedule as ScheduleMsg
 
 PAPER = Schedule.paper()
+CLOCK_CODEC = Codec(Clock)
 
 
 def stamp_of(seconds: float):
@@ -60,20 +62,25 @@ class DollNode(Node):
         schedule_pub.publish(schedule_message(self.schedule))
         self.last = None  # (phase, Light.state) of the light announced last
         self.published = 0  # lights announced
-        # Reliable, so that no phase change can be skipped by a lost clock tick.
-        self.create_subscription(Clock, topics.CLOCK.name, self._on_clock, qos(topics.CLOCK))
+        # Reliable, so that no phase change can be skipped by a lost clock tick. Raw: a /clock
+        # comes every step, and only its stamp is read.
+        self.create_subscription(
+            Clock, topics.CLOCK.name, self._on_clock, qos(topics.CLOCK), raw=True
+        )
         # The light in force at the start, latched: step 0 must not depend on the first
         # /clock reaching the doll.
         self._announce(0.0)
 
-    def _on_clock(self, msg: Clock) -> None:
-        self._announce(msg.clock.sec + msg.clock.nanosec * 1e-9)
+    def _on_clock(self, data: bytes) -> None:
+        stamp = CLOCK_CODEC.decode(data).clock
+        self._announce(stamp.sec + stamp.nanosec * 1e-9)
 
     def _announce(self, t: float) -> None:
-        light = light_message(self.schedule, t)
-        key = (light.phase, light.state)
+        phase = self.schedule.phase_at(t)
+        key = (phase.k, Light.GREEN if phase.green else Light.RED)
         if key != self.last:
             self.last = key
+            light = light_message(self.schedule, t)
             self._light_pub.publish(light)
             self.published += 1
             colour = 'GREEN' if light.state == Light.GREEN else 'RED'

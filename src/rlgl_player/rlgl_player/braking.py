@@ -39,7 +39,7 @@ from numba import njit
 from .barriers import PLAYGROUND_MARGIN, velocity_axis
 from .model import zoh_coefficients
 from .nominal import estimated_braking_distance
-from .qp import prepare_rows
+from .qp import pairs_in_qp, prepare_rows
 
 __all__ = [
     'BETA',
@@ -468,7 +468,8 @@ def step_rows(
     the last 4 slots (x upper, x lower, y upper, y lower: ``u_m <= high_m + slack`` and
     ``u_m >= low_m - slack``); then ``qp.prepare_rows``. Every other robot gets its row (the
     redundancy filter of prepare_rows drops those that cannot bind). Returns ``(h1_x, h1_y, h3_x,
-    h3_y, h2_min, h4_min, rows built, rows kept, worst, low_x, high_x, low_y, high_y)``: h1 the
+    h3_y, h2_min, h4_min, rows built, rows kept, worst, low_x, high_x, low_y, high_y, pair_ids,
+    pair_h, pair_is_obstacle)`` (the pairs of ``qp.pairs_in_qp``, guards not among them): h1 the
     smaller wall barrier per axis, h2_min over every cooperating robot, h4_min over every dead or
     faulted one (inf if none); low/high the exact guards of ``guard_bounds`` (-inf / inf where
     off): the slack only keeps an axis guarded from both sides a non-empty interval for OSQP, and
@@ -532,6 +533,7 @@ def step_rows(
         slots[n], ax[n], ay[n], b[n] = 4 + j - (1 if j > i else 0), rx, ry, rb
         pair_index[n - 4], pair_h[n - 4] = j, h
         n += 1
+    pair_rows_end = n
     low_x, high_x = guard_bounds(pvx, U, glx, gux, kappa_low, beta, r, phi1_low, phi2_up)
     low_y, high_y = guard_bounds(pvy, U, gly, guy, kappa_low, beta, r, phi1_low, phi2_up)
     base = 4 + len(x) - 1
@@ -561,7 +563,7 @@ def step_rows(
         high_x,
         low_y,
         high_y,
-    )
+    ) + pairs_in_qp(kept, pair_rows_end, pair_index, pair_h, ids, obstacle, faulted)
 
 
 @njit(cache=True)

@@ -81,7 +81,7 @@ from .nominal import (
     runout_control,
 )
 from .params import PlayerParams
-from .qp import QPResult, SafetyQP, prepare_rows
+from .qp import QPResult, SafetyQP, pairs_in_qp, prepare_rows
 
 __all__ = ['Crowd', 'ControlResult', 'Player', 'candidate_radius', 'compile_step']
 
@@ -227,6 +227,7 @@ class ControlResult:
 @njit(cache=True, error_model='numpy')
 def step_rows(
     i,
+    ids,
     x,
     y,
     vx,
@@ -264,8 +265,9 @@ def step_rows(
     then the pair and obstacle rows of the neighbours within sqrt(reach2), slot 4 + k for the
     k-th other robot), then ``qp.prepare_rows`` (the redundancy filter, normalisation and the
     clipped nominal input's worst violation).  Returns ``(h1_x, h1_y, h3_x, h3_y, h2_min,
-    h4_min, rows built, rows kept, worst)``; h2_min over every cooperating neighbour, h4_min
-    over every obstacle (eliminated, or faulted and moving)."""
+    h4_min, rows built, rows kept, worst, pair_ids, pair_h, pair_is_obstacle)``; h2_min over
+    every cooperating neighbour, h4_min over every obstacle (eliminated, or faulted and moving);
+    the pairs those of ``qp.pairs_in_qp``."""
     px, py, pvx, pvy = x[i], y[i], vx[i], vy[i]
     h1x, _, a1x, b1x = playground_axis(px, pvx, width, radius, gamma_playground, kappa_up)
     h1y, _, a1y, b1y = playground_axis(py, pvy, length, radius, gamma_playground, kappa_up)
@@ -313,29 +315,9 @@ def step_rows(
     k, worst = prepare_rows(
         slots, ax, ay, b, n, accel_limit, u0, u1, kept, out_slots, out_ax, out_ay, out_b
     )
-    return h1x, h1y, h3x, h3y, np.sqrt(d2_live) - d0, np.sqrt(d2_obstacle) - d0, n, k, worst
-
-
-@njit(cache=True)
-def pairs_in_qp(kept, n, pair_index, pair_h, ids, obstacle, faulted):
-    """(ids, h, is_obstacle) of the neighbours whose rows 4..n-1 were kept for the QP, in row
-    order: one compiled pass where the numpy masks and gathers cost about 5 us an act."""
-    m = 0
-    for r in range(4, n):
-        if kept[r]:
-            m += 1
-    out_ids = np.empty(m, dtype=ids.dtype)
-    out_h = np.empty(m)
-    out_obstacle = np.empty(m, dtype=np.bool_)
-    c = 0
-    for r in range(4, n):
-        if kept[r]:
-            j = pair_index[r - 4]
-            out_ids[c] = ids[j]
-            out_h[c] = pair_h[r - 4]
-            out_obstacle[c] = obstacle[j] or faulted[j]
-            c += 1
-    return out_ids, out_h, out_obstacle
+    h2_min, h4_min = np.sqrt(d2_live) - d0, np.sqrt(d2_obstacle) - d0
+    pairs = pairs_in_qp(kept, n, pair_index, pair_h, ids, obstacle, faulted)
+    return (h1x, h1y, h3x, h3y, h2_min, h4_min, n, k, worst) + pairs
 
 
 def compile_step(barrier: str = 'paper') -> None:
@@ -344,15 +326,6 @@ def compile_step(barrier: str = 'paper') -> None:
     deadline."""
     SafetyQP(1.0, 4).solve((1.0, 0.0), [[1.0, 0.0]], [-0.5])  # the kernels of an OSQP act
     crowd = Crowd.of([1, 2], [[1.0, 1.0], [2.0, 2.0]], np.zeros((2, 2)), [0.3, 0.3])
-    pairs_in_qp(
-        np.ones(5, dtype=np.bool_),
-        5,
-        np.zeros(5, dtype=np.int64),
-        np.zeros(5),
-        crowd.ids,
-        crowd.obstacle,
-        crowd.faulted,
-    )
     estimated_braking_distance(1.0, 0.3, 0.0141)  # the run-out's, compiled
     if barrier == 'braking':
         n = 4 + 1 + 4
@@ -384,6 +357,7 @@ def compile_step(barrier: str = 'paper') -> None:
     rows = [np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n), np.zeros(n)]
     step_rows(
         0,
+        crowd.ids,
         np.array([1.0, 2.0]),
         np.array([1.0, 2.0]),
         np.zeros(2),
@@ -564,7 +538,21 @@ class Player:
         U = P.accel_limit
         u0, u1 = min(max(u_n[0], -U), U), min(max(u_n[1], -U), U)  # as np.clip
         if self.braking:
-            h1x, h1y, h3x, h3y, h2_min, h4_min, n, k, worst, *guards = braking.step_rows(
+            (
+                h1x,
+                h1y,
+                h3x,
+                h3y,
+                h2_min,
+                h4_min,
+                n,
+                k,
+                worst,
+                *guards,
+                pair_ids,
+                pair_h,
+                pair_obstacle,
+            ) = braking.step_rows(
                 i,
                 crowd.ids,
                 crowd.x,
@@ -583,20 +571,23 @@ class Player:
             fallback = braking.backup_braking(vx, vy, U, *guards)
         else:
             reach = candidate_radius(P, crowd) + 1.0
-            h1x, h1y, h3x, h3y, h2_min, h4_min, n, k, worst = step_rows(
-                i,
-                crowd.x,
-                crowd.y,
-                crowd.vx,
-                crowd.vy,
-                crowd.accel_limits,
-                crowd.obstacle,
-                crowd.faulted,
-                *self._constants,
-                reach * reach,
-                u0,
-                u1,
-                *self._buffers,
+            h1x, h1y, h3x, h3y, h2_min, h4_min, n, k, worst, pair_ids, pair_h, pair_obstacle = (
+                step_rows(
+                    i,
+                    crowd.ids,
+                    crowd.x,
+                    crowd.y,
+                    crowd.vx,
+                    crowd.vy,
+                    crowd.accel_limits,
+                    crowd.obstacle,
+                    crowd.faulted,
+                    *self._constants,
+                    reach * reach,
+                    u0,
+                    u1,
+                    *self._buffers,
+                )
             )
             # fallback, should OSQP fail even on its soft stage: maximum braking -U sign(v)
             needed = worst > 0.0 or not self.qp.shortcut_nominal
@@ -610,9 +601,6 @@ class Player:
             )
             if not np.array_equal(u, res.u):
                 res = dataclasses.replace(res, u=u)
-        pair_ids, pair_h, pair_obstacle = pairs_in_qp(
-            res.kept, n, self._pair_index, self._pair_h, crowd.ids, crowd.obstacle, crowd.faulted
-        )
         return ControlResult(
             u=res.u,
             u_nominal=u_n,

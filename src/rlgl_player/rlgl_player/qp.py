@@ -197,6 +197,29 @@ class QPResult:
     kept: np.ndarray  # which of the rows given were not redundant (so entered the QP)
 
 
+@njit(cache=True)
+def pairs_in_qp(kept, n, pair_index, pair_h, ids, obstacle, faulted):
+    """(ids, h, is_obstacle) of the neighbours whose pair rows 4..n-1 (crowd index pair_index,
+    barrier value pair_h, by row - 4) were kept for the QP, in row order. Rows from n on are no
+    neighbour's (the braking family's guards)."""
+    m = 0
+    for r in range(4, n):
+        if kept[r]:
+            m += 1
+    out_ids = np.empty(m, dtype=ids.dtype)
+    out_h = np.empty(m)
+    out_obstacle = np.empty(m, dtype=np.bool_)
+    c = 0
+    for r in range(4, n):
+        if kept[r]:
+            j = pair_index[r - 4]
+            out_ids[c] = ids[j]
+            out_h[c] = pair_h[r - 4]
+            out_obstacle[c] = obstacle[j] or faulted[j]
+            c += 1
+    return out_ids, out_h, out_obstacle
+
+
 @njit(cache=True, error_model='numpy')
 def prepare_rows(slots, ax, ay, b, n, accel_limit, u0, u1, kept, out_slots, out_ax, out_ay, out_b):
     """Of the rows ``ax u_x + ay u_y <= b`` [0, n), keep those not redundant over the box

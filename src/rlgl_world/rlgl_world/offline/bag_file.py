@@ -22,6 +22,7 @@ is an OSError to report, not a death).
 
 from __future__ import annotations
 
+import fcntl
 import os
 import pickle
 import signal
@@ -38,6 +39,7 @@ from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, W
 BAG_VERSION = 9
 START_TIMEOUT = 60.0  # wall seconds for the writer process to open the bag
 REPLY_TIMEOUT = 120.0  # wall seconds for a flush or close (it first writes what is queued)
+PIPE_SIZE = 1 << 20  # bytes of the pipe to the writer (Linux's default limit for a user)
 
 
 class ConnectionSpec(NamedTuple):
@@ -161,6 +163,8 @@ class BagWriterProcess:
         self.path = Path(path)
         to_writer, from_game = os.pipe()
         from_writer, to_game = os.pipe()
+        with suppress(OSError):  # room for several batches: the game rarely waits for the writer
+            fcntl.fcntl(from_game, fcntl.F_SETPIPE_SZ, PIPE_SIZE)
         try:
             self.process = subprocess.Popen(
                 [sys.executable, '-m', __name__, str(to_writer), str(to_game)],
