@@ -21,14 +21,14 @@ text = st.text(st.characters(exclude_characters='\x00'), max_size=12)
 
 
 def fields_of(msg) -> dict:
-    """Every field of a message (or of a decoded namespace) as plain Python, NaN as a string,
+    """Every field of a message (or of a decoded namedtuple) as plain Python, NaN as a string,
     so that two of them compare equal exactly when the messages are the same."""
 
     def plain(value):
         if hasattr(value, 'get_fields_and_field_types'):
             return fields_of(value)
-        if hasattr(value, '__dict__') and not isinstance(value, type):
-            return {k: plain(v) for k, v in vars(value).items()}
+        if hasattr(value, '_asdict'):
+            return {k: plain(v) for k, v in value._asdict().items()}
         if isinstance(value, (list, tuple, np.ndarray)) or type(value).__name__ == 'array':
             return [plain(v) for v in list(value)]
         if isinstance(value, (float, np.floating)):

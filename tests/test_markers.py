@@ -21,7 +21,7 @@ def moments(draw):
     n = draw(st.sampled_from(sorted(SCENARIOS)))
     positions = np.array(draw(st.lists(coordinates, min_size=2 * n, max_size=2 * n))).reshape(n, 2)
     status = np.array(
-        draw(st.lists(st.sampled_from([int(s) for s in Status]), min_size=n, max_size=n)),
+        draw(st.lists(st.sampled_from(Status.ALL), min_size=n, max_size=n)),
         dtype=np.int8,
     )
     stamp = Time(sec=draw(st.integers(0, 2**31 - 1)), nanosec=draw(st.integers(0, 999_999_999)))

@@ -20,7 +20,7 @@ import importlib
 import operator
 import re
 import struct
-from types import SimpleNamespace
+from collections import namedtuple
 
 import numpy as np
 
@@ -81,40 +81,60 @@ class _Run:
         return layout
 
 
-def _plan(msg_class) -> list:
-    """[(kind, name, detail)] in the order of the CDR stream; a run of basic fields is one
-    entry (kind 'run', name None)."""
-    plan = []
+class _Plan(list):
+    """[(kind, name, detail)] in the order of the CDR stream (a run of basic fields is one entry,
+    kind 'run', name None), and the record types decode returns, by the sequences it skips."""
+
+    def __init__(self, entries):
+        super().__init__(entries)
+        self._records = {}
+
+    def record(self, skip):
+        """The namedtuple of the fields decode reads when it skips the sequences named in skip."""
+        record = self._records.get(skip)
+        if record is None:
+            names = []
+            for kind, name, detail in self:
+                if kind == 'run':
+                    names += detail.names
+                elif kind != 'sequence' or name not in skip:
+                    names.append(name)
+            record = self._records[skip] = namedtuple('Fields', names)._make
+        return record
+
+
+def _plan(msg_class) -> _Plan:
+    entries = []
     for name, type_name in msg_class.get_fields_and_field_types().items():
         sequence = _SEQUENCE.match(type_name)
         if type_name in _BASIC:
-            if not plan or plan[-1][0] != 'run':
-                plan.append(('run', None, _Run()))
-            plan[-1][2].names.append(name)
-            plan[-1][2].codes.append(_BASIC[type_name])
+            if not entries or entries[-1][0] != 'run':
+                entries.append(('run', None, _Run()))
+            entries[-1][2].names.append(name)
+            entries[-1][2].codes.append(_BASIC[type_name])
         elif sequence and sequence.group(1) in _BASIC:
-            plan.append(('sequence', name, np.dtype('<' + _BASIC[sequence.group(1)])))
+            entries.append(('sequence', name, np.dtype('<' + _BASIC[sequence.group(1)])))
         elif type_name == 'string':
-            plan.append(('string', name, None))
+            entries.append(('string', name, None))
         elif '/' in type_name and '<' not in type_name and '[' not in type_name:
-            plan.append(('nested', name, _plan(_message_class(type_name))))
+            entries.append(('nested', name, _plan(_message_class(type_name))))
         else:
             raise TypeError(
                 f'{msg_class.__name__}.{name}: field type {type_name!r} is not covered by the '
                 f'CDR codec'
             )
-    return plan
+    return _Plan(entries)
 
 
 def _decode(plan, buf, pos: int, skip=frozenset()):
-    """(namespace of the fields, position after them); positions count from the end of the
-    4-byte encapsulation header, as CDR alignment does. Sequences named in skip are checked to
-    fit in buf, not read."""
-    values = {}
+    """(the fields as plan.record(skip), position after them); positions count from the end of
+    the 4-byte encapsulation header, as CDR alignment does. Sequences named in skip are checked
+    to fit in buf, not read."""
+    values = []
     for kind, name, detail in plan:
         if kind == 'run':
             layout = detail.at(pos)
-            values.update(zip(detail.names, layout.unpack_from(buf, 4 + pos)))
+            values += layout.unpack_from(buf, 4 + pos)
             pos += layout.size
         elif kind == 'sequence':
             pos += -pos % 4
@@ -123,23 +143,39 @@ def _decode(plan, buf, pos: int, skip=frozenset()):
             if count:
                 pos += -pos % detail.itemsize
                 if name not in skip:
-                    values[name] = np.frombuffer(buf, detail, count, 4 + pos)
+                    values.append(np.frombuffer(buf, detail, count, 4 + pos))
                 elif len(buf) < 4 + pos + count * detail.itemsize:
                     raise ValueError(f'sequence {name} runs past the end')
                 pos += count * detail.itemsize
             elif name not in skip:
-                values[name] = np.empty(0, detail)
+                values.append(np.empty(0, detail))
         elif kind == 'string':
             pos += -pos % 4
             (size,) = _COUNT.unpack_from(buf, 4 + pos)
             pos += 4
             if size == 0 or len(buf) < 4 + pos + size:
                 raise ValueError('a string runs past the end')
-            values[name] = bytes(buf[4 + pos : 4 + pos + size - 1]).decode()
+            values.append(bytes(buf[4 + pos : 4 + pos + size - 1]).decode())
             pos += size
         else:
-            values[name], pos = _decode(detail, buf, pos, skip)
-    return SimpleNamespace(**values), pos
+            value, pos = _decode(detail, buf, pos, skip)
+            values.append(value)
+    return plan.record(skip)(values), pos
+
+
+_SEQUENCE_HEADS = {}
+
+
+def _sequence_head(pos: int, itemsize: int) -> struct.Struct:
+    """A sequence's count at pos: the padding to 4, the count and the padding to its items'
+    alignment, as one struct."""
+    key = (pos % 8, itemsize)
+    head = _SEQUENCE_HEADS.get(key)
+    if head is None:
+        before = -pos % 4
+        after = -(pos + before + 4) % itemsize
+        head = _SEQUENCE_HEADS[key] = struct.Struct(f'<{before}xI{after}x')
+    return head
 
 
 def _encode(plan, values, out: bytearray) -> None:
@@ -152,10 +188,9 @@ def _encode(plan, values, out: bytearray) -> None:
             out += detail.at(pos).pack(*row)
         elif kind == 'sequence':
             array = np.asarray(get(name), detail)
-            out += bytes(-pos % 4)
-            out += _COUNT.pack(len(array))
-            if len(array):
-                out += bytes(-(pos + -pos % 4 + 4) % detail.itemsize)
+            count = len(array)
+            out += _sequence_head(pos, detail.itemsize if count else 1).pack(count)
+            if count:
                 out += array.tobytes()
         elif kind == 'string':
             data = get(name).encode() + b'\x00'
@@ -169,10 +204,11 @@ def _encode(plan, values, out: bytearray) -> None:
 class Codec:
     """CDR bytes of one message type <-> its fields.
 
-    `decode(data, skip=())`: the fields as attributes of a namespace (nested messages as
-    namespaces, sequences as read-only numpy arrays viewing data); ValueError for bytes that are
-    not this message. The sequence fields named in skip are checked, not read (the namespace
-    has none of them): a reader that needs only the rest saves an array each.
+    `decode(data, skip=frozenset())`: the fields as a namedtuple (nested messages as namedtuples,
+    sequences as read-only numpy arrays viewing data); ValueError for bytes that are not this
+    message. The sequence fields named in skip are checked, not read (the namedtuple has none of
+    them): a reader that needs only the rest saves an array each. (A namedtuple rather than a
+    namespace: a Command is read in half the time.)
     `encode(values)`: the bytes of a message whose fields are given by a dict or read as
     attributes of an object (a message of this type, for instance).
     """
@@ -182,7 +218,7 @@ class Codec:
         self.type_name = msg_class.__name__
         self._plan = _plan(msg_class)
 
-    def decode(self, data, skip=frozenset()) -> SimpleNamespace:
+    def decode(self, data, skip=frozenset()):
         buf = data if isinstance(data, bytes) else memoryview(data)
         if bytes(buf[:4]) != _ENCAPSULATION:
             raise ValueError(

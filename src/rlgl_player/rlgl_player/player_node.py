@@ -80,7 +80,8 @@ def parse_state(data: bytes) -> ParsedState:
 
 def command_fields(robot_id: int, state, light: Light, result, act_time: float) -> dict:
     """The fields of the Command answering state with a ControlResult of the core and its
-    diagnostics."""
+    diagnostics (numpy scalars as they are: the codec packs them like Python's)."""
+    u, u_nominal, qp = result.u, result.u_nominal, result.qp
     return {
         'id': robot_id,
         'game_id': state.game_id,
@@ -88,21 +89,21 @@ def command_fields(robot_id: int, state, light: Light, result, act_time: float) 
         'time': state.time,
         'light': light.state,
         'phase': light.phase,
-        'ux': float(result.u[0]),
-        'uy': float(result.u[1]),
-        'ux_nominal': float(result.u_nominal[0]),
-        'uy_nominal': float(result.u_nominal[1]),
-        'mode': int(result.mode),
-        'qp_status': int(result.qp.status),
-        'qp_iterations': int(result.qp.iterations),
-        'solve_time': float(result.qp.solve_time),
+        'ux': u[0],
+        'uy': u[1],
+        'ux_nominal': u_nominal[0],
+        'uy_nominal': u_nominal[1],
+        'mode': result.mode,
+        'qp_status': qp.status,
+        'qp_iterations': qp.iterations,
+        'solve_time': qp.solve_time,
         'act_time': act_time,
-        'h1_x': float(result.h1[0]),
-        'h1_y': float(result.h1[1]),
-        'h3_x': float(result.h3[0]),
-        'h3_y': float(result.h3[1]),
-        'h2_min': float(result.h2_min),
-        'h4_min': float(result.h4_min),
+        'h1_x': result.h1[0],
+        'h1_y': result.h1[1],
+        'h3_x': result.h3[0],
+        'h3_y': result.h3[1],
+        'h2_min': result.h2_min,
+        'h4_min': result.h4_min,
         'pair_ids': result.pair_ids,
         'pair_h': result.pair_h,
         'pair_is_obstacle': result.pair_obstacle,

@@ -39,13 +39,16 @@ from rlgl_doll.schedule import TIME_TOL, Schedule
 __all__ = ['Status', 'VerdictKind', 'Verdict', 'Referee']
 
 
-class Status(IntEnum):
-    """A robot's status, as WorldState.status carries it."""
+class Status:
+    """A robot's status, as WorldState.status carries it. Plain ints, not an IntEnum: the world
+    compares whole status arrays with them about ten times a step, and numpy compares an array
+    with an IntEnum member 5 times slower than with an int (3 against 0.6 us at N = 22)."""
 
     PLAYING = 0
     ELIMINATED = 1
     FINISHED = 2
     FAULT = 3  # its player failed: braked fully by the world, judged no more
+    ALL = (PLAYING, ELIMINATED, FINISHED, FAULT)
 
 
 class VerdictKind(IntEnum):

@@ -81,10 +81,7 @@ class GameMarkers:
         self._find_offsets()
         # colour of each status value (a row each; PLAYING and FAULT: PLAYING_COLOUR)
         self._status_rgba = np.array(
-            [
-                _rgba(STATUS_COLOURS.get(s, PLAYING_COLOUR))
-                for s in range(max(int(v) for v in Status) + 1)
-            ],
+            [_rgba(STATUS_COLOURS.get(s, PLAYING_COLOUR)) for s in range(max(Status.ALL) + 1)],
             dtype='<f4',
         )
         self._light_rgba = {g: np.array(_rgba(c), dtype='<f4') for g, c in LIGHT_COLOURS.items()}

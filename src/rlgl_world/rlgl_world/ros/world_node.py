@@ -133,8 +133,7 @@ class WorldNode(Node):
         self._accel_limits = np.asarray(self.world.accel_limits, float)
         self._speed_limits = np.array([spec.speed_limit for spec in self.scenario.robots()])
         self._radii = np.full(self.world.n, float(self.scenario.radius))
-        self._u = np.zeros((self.world.n, 2))
-        self._commands = {}
+        self._answers = {}  # robot index -> (ux, uy, qp_status) of its command for this step
         self._waiting = set()
         self._deadline = None
         self._release_at = None  # wall time at which the next step may be published (pacing)
@@ -200,8 +199,7 @@ class WorldNode(Node):
             self._keep_published_state(None)
             self._summarize()
             return
-        self._u[:] = 0.0
-        self._commands.clear()
+        self._answers.clear()
         # Faulted robots are braked by the world and no longer waited for.
         live = (w.status != Status.ELIMINATED) & (w.status != Status.FAULT)
         self._waiting = {
@@ -267,8 +265,7 @@ class WorldNode(Node):
                 f'refused command (id {msg.id}, u = ({msg.ux}, {msg.uy}))'
             )
         else:
-            self._u[self._index[robot_id]] = (msg.ux, msg.uy)
-            self._commands[robot_id] = msg
+            self._answers[self._index[robot_id]] = (msg.ux, msg.uy, msg.qp_status)
         self._answered(robot_id)
 
     def _answered(self, robot_id: int) -> None:
@@ -278,16 +275,17 @@ class WorldNode(Node):
 
     def _advance(self) -> None:
         w = self.world
-        qp_status = np.full(w.n, -1)
-        for rid, msg in self._commands.items():
-            qp_status[self._index[rid]] = msg.qp_status
+        u, qp_status = np.zeros((w.n, 2)), np.full(w.n, -1)
+        if self._answers:  # one assignment per column, not one per robot
+            index = list(self._answers)
+            u[index, 0], u[index, 1], qp_status[index] = zip(*self._answers.values())
         self._keep_published_state(qp_status)
         if (
             len(self._unsummarized) >= self._chunk
             or time.monotonic() - self._summarized_at >= STATS_LATENCY
         ):
             self._summarize()
-        verdicts = w.step(self._u, faulted=self._newly_faulted)
+        verdicts = w.step(u, faulted=self._newly_faulted)
         self.summary.add_verdicts(verdicts)
         self._newly_faulted = {}
         for v in verdicts:
