@@ -5,8 +5,11 @@ import array
 import importlib
 import itertools
 import math
+from enum import Enum
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from ros_support import latched, reliable
 
 from rlgl_msgs import msg as rlgl_msg
@@ -160,6 +163,20 @@ def test_the_cores_codes_are_the_message_constants(enum, message, prefix):
     codes = getattr(importlib.import_module(module), name)
     cls = getattr(rlgl_msg, message)
     constants = getattr(type(cls), f'_Metaclass_{message}__constants')
+    if isinstance(codes, type) and issubclass(codes, Enum):
+        members = {member.name: member.value for member in codes}
+    else:  # a class of plain int constants (referee.Status)
+        members = {k: v for k, v in vars(codes).items() if k.isupper() and type(v) is int}
     assert {
         key[len(prefix) :]: value for key, value in constants.items() if key.startswith(prefix)
-    } == {member.name: member.value for member in codes}
+    } == members
+
+
+@given(st.floats(min_value=0.0, max_value=1e7, allow_nan=False))
+def test_stamp_of_is_rclpys_time_of_the_seconds(seconds):
+    """The doll's and world's stamps: what rclpy.time.Time(nanoseconds=...).to_msg() makes."""
+    import rclpy.time
+
+    from rlgl_doll.doll_node import stamp_of
+
+    assert stamp_of(seconds) == rclpy.time.Time(nanoseconds=round(seconds * 1e9)).to_msg()

@@ -8,7 +8,7 @@ at every step.
 
 import math
 
-import rclpy
+from builtin_interfaces.msg import Time
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
@@ -24,9 +24,11 @@ PAPER = Schedule.paper()
 CLOCK_CODEC = Codec(Clock)
 
 
-def stamp_of(seconds: float):
-    """builtin_interfaces/Time of a simulation time in seconds."""
-    return rclpy.time.Time(nanoseconds=round(seconds * 1e9)).to_msg()
+def stamp_of(seconds: float) -> Time:
+    """builtin_interfaces/Time of a simulation time in seconds (>= 0), as rclpy.time.Time's
+    to_msg() gives it, in a quarter of the time (the world stamps two messages a step)."""
+    sec, nanosec = divmod(round(seconds * 1e9), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def light_message(schedule: Schedule, t: float) -> Light:

@@ -62,7 +62,7 @@ class ParsedState:
             )
         except ValueError as exc:
             raise ValueError(f'world state {state.step}: {exc}') from None
-        self.index = {int(rid): i for i, rid in enumerate(state.id)}
+        self.index = dict(zip(state.id.tolist(), range(len(state.id))))
 
 
 _last_parsed: tuple[bytes, ParsedState] | None = None
