@@ -521,22 +521,18 @@ class Player:
             raise ValueError(
                 f'robot {P.robot_id}: {len(crowd.ids)} robots but n_robots = {P.n_robots}'
             )
-        px, py, vx, vy = (
-            float(crowd.x[i]),
-            float(crowd.y[i]),
-            float(crowd.vx[i]),
-            float(crowd.vy[i]),
-        )
+        vx, vy = float(crowd.vx[i]), float(crowd.vy[i])
         finished = bool(crowd.finished[i])
         if self._grid is not None:
             self.observe_finished(t, crowd)
         mode, phase, t_hat = self.mode_at(t, (vx, vy), finished)
         if mode == Mode.RUN_OUT:
-            u_n = self._runout_nominal((px, py), (vx, vy))
+            u_n = self._runout_nominal((float(crowd.x[i]), float(crowd.y[i])), (vx, vy))
         else:
             u_n = nominal_control(mode, (vx, vy), P.accel_limit, P.k_gain, P.brake_law, P.tanh_eps)
         U = P.accel_limit
-        u0, u1 = min(max(u_n[0], -U), U), min(max(u_n[1], -U), U)  # as np.clip
+        un0, un1 = u_n.tolist()  # Python floats: clipped faster than numpy scalars
+        u0, u1 = min(max(un0, -U), U), min(max(un1, -U), U)  # as np.clip
         if self.braking:
             (
                 h1x,
