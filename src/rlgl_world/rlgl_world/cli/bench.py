@@ -27,6 +27,7 @@ the results go to bench/soak.json (summarised in the README). Exit 1 if a bound 
 """
 
 import argparse
+import contextlib
 import datetime
 import gc
 import json
@@ -207,14 +208,41 @@ def main(argv=None) -> int:
 SCALING_SIM_S = {100: 10.0, 456: 3.0}
 
 
-def peak_rss_kb() -> int:
-    """This process's peak resident memory plus its largest ended child's (a worker's)."""
-    import resource
+class PeakMemory:
+    """Peak resident memory of this process and of each of its child processes (workers, the bag
+    writer), summed. getrusage's RUSAGE_CHILDREN would not do: a child's ru_maxrss keeps the RSS
+    it had as a fork of this process before its exec (the whole launcher), so each child's own
+    high-water mark (VmHWM, which starts afresh at exec) is sampled every `period` seconds while
+    the game plays."""
 
-    return sum(
-        resource.getrusage(who).ru_maxrss
-        for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)
-    )
+    def __init__(self, period: float = 0.5):
+        self._children = {}  # pid -> the largest VmHWM seen, kB
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._sample, args=(period,), daemon=True)
+        self._thread.start()
+
+    def _sample(self, period: float) -> None:
+        while not self._stop.wait(period):
+            for task in Path('/proc/self/task').iterdir():
+                with contextlib.suppress(OSError):
+                    for pid in (task / 'children').read_text().split():
+                        kb = _vm_hwm_kb(Path('/proc') / pid / 'status')
+                        self._children[pid] = max(self._children.get(pid, 0), kb)
+
+    def stop_kb(self) -> int:
+        """Stop sampling; this process's peak plus every child's, kB."""
+        self._stop.set()
+        self._thread.join()
+        return _vm_hwm_kb(Path('/proc/self/status')) + sum(self._children.values())
+
+
+def _vm_hwm_kb(status: Path) -> int:
+    """VmHWM of a /proc/<pid>/status, kB (0 for a process gone or a zombie)."""
+    try:
+        lines = status.read_text().splitlines()
+    except OSError:
+        return 0
+    return next((int(line.split()[1]) for line in lines if line.startswith('VmHWM:')), 0)
 
 
 def measure(mode: str, scenario, processes: int = 1) -> dict:
@@ -233,14 +261,16 @@ def measure(mode: str, scenario, processes: int = 1) -> dict:
             # the process's one-off load of the compiled kernels, outside the game's wall time
             # as in the graph (whose players load them before the first step)
             compile_step(scenario.barrier)
+            memory = PeakMemory()
             game = run_game(scenario)
-            wall, bag_bytes, peak_kb = game.wall_time, None, peak_rss_kb()
+            wall, bag_bytes, peak_kb = game.wall_time, None, memory.stop_kb()
         else:
             from rlgl_world.offline import recording
 
             out = Path(tmp) / 'bag'
+            memory = PeakMemory()
             wall = play_game(scenario, out, processes=processes).wall
-            peak_kb = peak_rss_kb()  # the game's, before the bag is read back
+            peak_kb = memory.stop_kb()  # the game's, before the bag is read back
             game = recording.load(out)
             robot_steps = scenario.n_robots * game.n_states
             bag_bytes = sum(f.stat().st_size for f in out.glob('*.mcap')) / robot_steps
