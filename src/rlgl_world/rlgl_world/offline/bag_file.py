@@ -229,7 +229,10 @@ class BagWriterProcess:
         if code is None:
             how = 'stopped answering'
         elif code < 0:
-            how = f'was killed by {signal.Signals(-code).name}'
+            try:
+                how = f'was killed by {signal.Signals(-code).name}'
+            except ValueError:  # a signal without a name (a real-time one)
+                how = f'was killed by signal {-code}'
         else:
             how = f'exited with code {code}'
         return WriterGone(f'the bag writer process {self.pid} {how}')
