@@ -172,3 +172,9 @@ def test_players_of_one_process_share_one_read_only_parse_of_a_state():
     with pytest.raises(ValueError, match='WorldState'):
         parse_state(b'\x00\x01\x00\x00\x01')
     assert parse_state(state(1, 1.5)) is second  # a malformed state does not displace it
+    short = WorldState(step=7, id=[4, 9], x=[1.0], y=[1.0, 1.0], vx=[0.0, 0.5], vy=[0.0, 0.0])
+    short.status, short.accel_limit = [0, 0], [0.3, 0.2]
+    with pytest.raises(
+        ValueError, match=r'world state 7: crowd: arrays of different lengths \[1, 2\]'
+    ):
+        parse_state(serialize_message(short))

@@ -119,39 +119,25 @@ class Crowd:
     speed_max: float = field(init=False)
     accel_max: float = field(init=False)
     n_finished: int = field(init=False)
+    arrays: tuple = field(init=False, repr=False)  # what the step kernels take, in their order
 
     def __post_init__(self) -> None:
-        n = len(self.ids)
         if self.faulted is None:
-            object.__setattr__(self, 'faulted', np.zeros(n, dtype=np.bool_))
-        if any(
-            len(a) != n
-            for a in (
-                self.x,
-                self.y,
-                self.vx,
-                self.vy,
-                self.accel_limits,
-                self.obstacle,
-                self.finished,
-            )
-        ):
-            lengths = sorted(
-                {
-                    len(a)
-                    for a in (
-                        self.ids,
-                        self.x,
-                        self.y,
-                        self.vx,
-                        self.vy,
-                        self.accel_limits,
-                        self.obstacle,
-                        self.finished,
-                    )
-                }
-            )
-            raise ValueError(f'crowd: arrays of different lengths {lengths}')
+            object.__setattr__(self, 'faulted', np.zeros(len(self.ids), dtype=np.bool_))
+        arrays = (
+            self.ids,
+            self.x,
+            self.y,
+            self.vx,
+            self.vy,
+            self.accel_limits,
+            self.obstacle,
+            self.faulted,
+        )
+        lengths = {len(a) for a in (*arrays, self.finished)}
+        if len(lengths) > 1:
+            raise ValueError(f'crowd: arrays of different lengths {sorted(lengths)}')
+        object.__setattr__(self, 'arrays', arrays)
         stats = _crowd_stats(self.vx, self.vy, self.accel_limits, self.obstacle, self.finished)
         for name, value in zip(('speed_max', 'accel_max', 'n_finished'), stats, strict=True):
             object.__setattr__(self, name, value)
@@ -332,14 +318,7 @@ def compile_step(barrier: str = 'paper') -> None:
         rows = [np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n), np.zeros(n)]
         braking.step_rows(
             0,
-            crowd.ids,
-            crowd.x,
-            crowd.y,
-            crowd.vx,
-            crowd.vy,
-            crowd.accel_limits,
-            crowd.obstacle,
-            crowd.faulted,
+            *crowd.arrays,
             *(0.3, 2.0, 5.0, 35.0, 0.3, 0.65, 5.0, 5.0, 5.0, 0.0141, 0.9, 0.5, 100.0),
             *(0.01, 5e-5, 0.01, 0.01, 5e-5, 2e-3, 1e-4),
             braking.DIRECTIONS,
@@ -357,14 +336,7 @@ def compile_step(barrier: str = 'paper') -> None:
     rows = [np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n), np.zeros(n)]
     step_rows(
         0,
-        crowd.ids,
-        np.array([1.0, 2.0]),
-        np.array([1.0, 2.0]),
-        np.zeros(2),
-        np.zeros(2),
-        np.full(2, 0.3),
-        np.zeros(2, dtype=np.bool_),
-        np.zeros(2, dtype=np.bool_),
+        *crowd.arrays,
         0.3,
         2.0,
         5.0,
@@ -550,14 +522,7 @@ class Player:
                 pair_obstacle,
             ) = braking.step_rows(
                 i,
-                crowd.ids,
-                crowd.x,
-                crowd.y,
-                crowd.vx,
-                crowd.vy,
-                crowd.accel_limits,
-                crowd.obstacle,
-                crowd.faulted,
+                *crowd.arrays,
                 *self._constants,
                 u0,
                 u1,
@@ -570,14 +535,7 @@ class Player:
             h1x, h1y, h3x, h3y, h2_min, h4_min, n, k, worst, pair_ids, pair_h, pair_obstacle = (
                 step_rows(
                     i,
-                    crowd.ids,
-                    crowd.x,
-                    crowd.y,
-                    crowd.vx,
-                    crowd.vy,
-                    crowd.accel_limits,
-                    crowd.obstacle,
-                    crowd.faulted,
+                    *crowd.arrays,
                     *self._constants,
                     reach * reach,
                     u0,
