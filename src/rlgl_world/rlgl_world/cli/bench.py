@@ -11,12 +11,12 @@ One run measures, each in a fresh process (so that peak memory is the run's own)
 Per run: real-time factor (simulated over wall seconds: for the graph from its first step, for
 the engine from the making of its players, in both with the compiled kernels loaded before), the
 players' act time (p50, p95 over every act: the engine times each act, a player node reports it
-in Command.act_time), peak resident memory (the launcher's plus its largest worker's: the total
-for up to 2 processes) and bag bytes per robot-step. Machines here are shared and noisy, so the
-results are read as ratios of measurements taken in one run, and every configuration is run
---repeats times (default 3), in rounds, and reported by its run of median real-time factor (with
-every run's rate in rtf_runs); they are written with the machine's description to
-bench/results.json (summarised in the README).
+in Command.act_time), peak resident memory (every process's own high-water mark summed: the
+launcher's, its worker's and the bag writer's; PeakMemory) and bag bytes per robot-step.
+Machines here are shared and noisy, so the results are read as ratios of measurements taken in
+one run, and every configuration is run --repeats times (default 3), in rounds, and reported by
+its run of median real-time factor (with every run's rate in rtf_runs); they are written with
+the machine's description to bench/results.json (summarised in the README).
 
 The soak plays short games back to back in this one process, engine games first and then
 node-graph games (`play_game`, each with its own rclpy context, executor, nodes and bag), and
