@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 from rlgl_player import braking
 from rlgl_player.barriers import velocity_rows
+from rlgl_player.controller import Crowd
 from rlgl_player.params import GameConstants
 from rlgl_player.qp import RowBuffers
 from rlgl_world.core.dynamics import zoh_step
@@ -112,17 +113,34 @@ def crowd_rows(i, ids, P, V, U, dead=None, faulted=None, speed_limit=2.0):
     high_y, pair_ids, pair_h, pair_is_obstacle)."""
     N = len(ids)
     rows = RowBuffers(4 + N - 1 + 4)
-    dead = np.zeros(N, bool) if dead is None else np.asarray(dead, bool)
-    faulted = np.zeros(N, bool) if faulted is None else np.asarray(faulted, bool)
-    P, V = np.asarray(P, float), np.asarray(V, float)
+    crowd = Crowd.of(ids, P, V, U, obstacle=dead, faulted=faulted)
+    constants = (
+        float(U[i]),
+        speed_limit,
+        LX,
+        LY,
+        R0,
+        DS,
+        G,
+        G,
+        G,
+        KL,
+        BETA,
+        THETA,
+        SD.r,
+        SD.phi1_up,
+        SD.phi2_low,
+        DT,
+        SD.phi1_low,
+        SD.phi2_up,
+        BAND,
+        braking.GUARD_SLACK,
+    )
     out = braking.step_rows(
-        i, np.asarray(ids, np.int64), P[:, 0].copy(), P[:, 1].copy(), V[:, 0].copy(),
-        V[:, 1].copy(), np.asarray(U, float), dead, faulted, float(U[i]), speed_limit, LX, LY, R0,
-        DS, G, G, G, KL, BETA, THETA, SD.r, SD.phi1_up, SD.phi2_low, DT, SD.phi1_low, SD.phi2_up,
-        BAND, braking.GUARD_SLACK, braking.DIRECTIONS, 0.0, 0.0, rows.slots, rows.ax, rows.ay,
-        rows.b, np.zeros(4 + N + 4, np.int64), np.zeros(4 + N + 4), rows.kept, rows.out_slots,
-        rows.out_ax, rows.out_ay, rows.out_b,
+        i, *crowd.arrays, np.array(constants), braking.DIRECTIONS, 0.0, 0.0, rows.values,
+        rows.indices, rows.flags,
     )  # fmt: skip
+    out = out[:9] + out[10:] + rows.pairs(out[9])
     n = out[6]
     A = np.stack([rows.ax[:n], rows.ay[:n]], axis=1)
     return A, rows.b[:n].copy(), rows.slots[:n].copy(), out

@@ -417,64 +417,29 @@ def wall_axis(p, v, size, radius, accel_limit, gamma, kappa_low, beta, theta, r,
 
 # ------------------------------------------------------------------------------- one step
 @njit(cache=True, error_model='numpy')
-def step_rows(
-    i,
-    ids,
-    x,
-    y,
-    vx,
-    vy,
-    accel_limits,
-    obstacle,
-    faulted,
-    accel_limit,
-    speed_limit,
-    width,
-    length,
-    radius,
-    ds,
-    gamma_playground,
-    gamma_collision,
-    gamma_velocity,
-    kappa_low,
-    beta,
-    theta,
-    r,
-    phi1_up,
-    phi2_low,
-    dt,
-    phi1_low,
-    phi2_up,
-    band,
-    slack,
-    grid,
-    u0,
-    u1,
-    slots,
-    ax,
-    ay,
-    b,
-    pair_index,
-    pair_h,
-    kept,
-    out_slots,
-    out_ax,
-    out_ay,
-    out_b,
-):
-    """Every row of robot i's QP in the braking family at this step, into the row buffers: walls
-    (B8) in slots 0-1, velocity (eq:third-const, ``barriers.velocity_axis``) in 2-3, the pair or
-    obstacle row (B7, B9) of the k-th other robot in 4 + k, and the guards (B11) of all of them in
-    the last 4 slots (x upper, x lower, y upper, y lower: ``u_m <= high_m + slack`` and
-    ``u_m >= low_m - slack``); then ``qp.prepare_rows``. Every other robot gets its row (the
-    redundancy filter of prepare_rows drops those that cannot bind). Returns ``(h1_x, h1_y, h3_x,
-    h3_y, h2_min, h4_min, rows built, rows kept, worst, low_x, high_x, low_y, high_y, pair_ids,
-    pair_h, pair_is_obstacle)`` (the pairs of ``qp.pairs_in_qp``, guards not among them): h1 the
-    smaller wall barrier per axis, h2_min over every cooperating robot, h4_min over every dead or
-    faulted one (inf if none); low/high the exact guards of ``guard_bounds`` (-inf / inf where
-    off): the slack only keeps an axis guarded from both sides a non-empty interval for OSQP, and
-    the applied input is clipped to ``[low, high]`` (``guarded``), so a held axis does not
-    creep."""
+def step_rows(i, ids, kinematics, masks, constants, grid, u0, u1, values, indices, flags):
+    """Every row of robot i's QP in the braking family at this step, into the row buffers
+    (``qp.RowBuffers``' blocks values, indices, flags): walls (B8) in slots 0-1, velocity
+    (eq:third-const, ``barriers.velocity_axis``) in 2-3, the pair or obstacle row (B7, B9) of the
+    k-th other robot in 4 + k, and the guards (B11) of all of them in the last 4 slots (x upper,
+    x lower, y upper, y lower: ``u_m <= high_m + slack`` and ``u_m >= low_m - slack``); then
+    ``qp.prepare_rows`` and ``qp.pairs_in_qp`` (guards not among them). Every other robot gets
+    its row (the redundancy filter of prepare_rows drops those that cannot bind). The crowd comes
+    as ``Crowd.arrays``, the player's constants in the order of ``controller.Player``. Returns
+    ``(h1_x, h1_y, h3_x, h3_y, h2_min, h4_min, rows built, rows kept, worst, pairs kept, low_x,
+    high_x, low_y, high_y)``: h1 the smaller wall barrier per axis, h2_min over every cooperating
+    robot, h4_min over every dead or faulted one (inf if none); low/high the exact guards of
+    ``guard_bounds`` (-inf / inf where off): the slack only keeps an axis guarded from both sides
+    a non-empty interval for OSQP, and the applied input is clipped to ``[low, high]``
+    (``guarded``), so a held axis does not creep."""
+    x, y, vx, vy, accel_limits = kinematics
+    obstacle, faulted = masks
+    accel_limit, speed_limit, width, length, radius, ds, gamma_playground = constants[:7]
+    gamma_collision, gamma_velocity, kappa_low, beta, theta, r, phi1_up = constants[7:14]
+    phi2_low, dt, phi1_low, phi2_up, band, slack = constants[14:20]
+    ax, ay, b, out_ax, out_ay, out_b, pair_h, pair_out_h = values
+    slots, out_slots, pair_index, pair_out_ids = indices
+    kept, pair_out_obstacle = flags
     px, py, pvx, pvy = x[i], y[i], vx[i], vy[i]
     U = accel_limit
     hx_lo, hx_hi, a1x, b1x, gux, glx = wall_axis(
@@ -549,6 +514,10 @@ def step_rows(
     k, worst = prepare_rows(
         slots, ax, ay, b, n, accel_limit, u0, u1, kept, out_slots, out_ax, out_ay, out_b
     )
+    m = pairs_in_qp(
+        kept, pair_rows_end, pair_index, pair_h, ids, obstacle, faulted, pair_out_ids, pair_out_h,
+        pair_out_obstacle,
+    )  # fmt: skip
     return (
         min(hx_lo, hx_hi),
         min(hy_lo, hy_hi),
@@ -559,11 +528,12 @@ def step_rows(
         n,
         k,
         worst,
+        m,
         low_x,
         high_x,
         low_y,
         high_y,
-    ) + pairs_in_qp(kept, pair_rows_end, pair_index, pair_h, ids, obstacle, faulted)
+    )
 
 
 @njit(cache=True)

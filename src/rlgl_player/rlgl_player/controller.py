@@ -81,7 +81,7 @@ from .nominal import (
     runout_control,
 )
 from .params import PlayerParams
-from .qp import QPResult, SafetyQP, pairs_in_qp, prepare_rows
+from .qp import QPResult, RowBuffers, SafetyQP, pairs_in_qp, prepare_rows
 
 __all__ = ['Crowd', 'ControlResult', 'Player', 'candidate_radius', 'compile_step']
 
@@ -119,25 +119,23 @@ class Crowd:
     speed_max: float = field(init=False)
     accel_max: float = field(init=False)
     n_finished: int = field(init=False)
-    arrays: tuple = field(init=False, repr=False)  # what the step kernels take, in their order
+    # what the step kernels take: ids, kinematics (5, N) = x, y, vx, vy, accel_limits, and
+    # masks (2, N) = obstacle, faulted (blocks: a compiled call costs about 80 ns an array)
+    arrays: tuple = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.faulted is None:
             object.__setattr__(self, 'faulted', np.zeros(len(self.ids), dtype=np.bool_))
-        arrays = (
-            self.ids,
-            self.x,
-            self.y,
-            self.vx,
-            self.vy,
-            self.accel_limits,
-            self.obstacle,
-            self.faulted,
-        )
-        lengths = {len(a) for a in (*arrays, self.finished)}
+        lengths = {
+            len(a)
+            for a in (self.ids, self.x, self.y, self.vx, self.vy, self.accel_limits)
+            + (self.obstacle, self.finished, self.faulted)
+        }
         if len(lengths) > 1:
             raise ValueError(f'crowd: arrays of different lengths {sorted(lengths)}')
-        object.__setattr__(self, 'arrays', arrays)
+        kinematics = np.stack((self.x, self.y, self.vx, self.vy, self.accel_limits), dtype=float)
+        masks = np.stack((self.obstacle, self.faulted), dtype=np.bool_)
+        object.__setattr__(self, 'arrays', (self.ids, kinematics, masks))
         stats = _crowd_stats(self.vx, self.vy, self.accel_limits, self.obstacle, self.finished)
         for name, value in zip(('speed_max', 'accel_max', 'n_finished'), stats, strict=True):
             object.__setattr__(self, name, value)
@@ -164,14 +162,28 @@ class Crowd:
         )
 
 
+@njit(cache=True)
+def candidate_radius_of(
+    accel_limit, d0, gamma_collision, kappa_low, kappa_up, speed_max, accel_max
+) -> float:
+    """``R_i`` of the module docstring, from the crowd's largest speed and accel limit."""
+    c = speed_max * (2.0 * kappa_up + (kappa_up - kappa_low) + 4.0 * gamma_collision)
+    reach = (c + math.sqrt(2.0) * (accel_limit + accel_max)) / (gamma_collision * gamma_collision)
+    return d0 + reach
+
+
 def candidate_radius(params, crowd: Crowd) -> float:
     """``R_i`` of the module docstring: beyond it every pair row is redundant over the box."""
     P = params
-    c = crowd.speed_max * (2.0 * P.kappa_up + (P.kappa_up - P.kappa_low) + 4.0 * P.gamma_collision)
-    reach = (c + math.sqrt(2.0) * (P.accel_limit + crowd.accel_max)) / (
-        P.gamma_collision * P.gamma_collision
+    return candidate_radius_of(
+        P.accel_limit,
+        P.d0,
+        P.gamma_collision,
+        P.kappa_low,
+        P.kappa_up,
+        crowd.speed_max,
+        crowd.accel_max,
     )
-    return P.d0 + reach
 
 
 @dataclass(slots=True)
@@ -212,48 +224,27 @@ class ControlResult:
 
 @njit(cache=True, error_model='numpy')
 def step_rows(
-    i,
-    ids,
-    x,
-    y,
-    vx,
-    vy,
-    accel_limits,
-    obstacle,
-    faulted,
-    accel_limit,
-    speed_limit,
-    width,
-    length,
-    radius,
-    d0,
-    gamma_playground,
-    gamma_collision,
-    gamma_velocity,
-    kappa_low,
-    kappa_up,
-    reach2,
-    u0,
-    u1,
-    slots,
-    ax,
-    ay,
-    b,
-    pair_index,
-    pair_h,
-    kept,
-    out_slots,
-    out_ax,
-    out_ay,
-    out_b,
+    i, ids, kinematics, masks, constants, speed_max, accel_max, u0, u1, values, indices, flags
 ):
-    """Every row of robot i's QP at this step, into the row buffers (own rows in slots 0-3,
-    then the pair and obstacle rows of the neighbours within sqrt(reach2), slot 4 + k for the
-    k-th other robot), then ``qp.prepare_rows`` (the redundancy filter, normalisation and the
-    clipped nominal input's worst violation).  Returns ``(h1_x, h1_y, h3_x, h3_y, h2_min,
-    h4_min, rows built, rows kept, worst, pair_ids, pair_h, pair_is_obstacle)``; h2_min over
-    every cooperating neighbour, h4_min over every obstacle (eliminated, or faulted and moving);
-    the pairs those of ``qp.pairs_in_qp``."""
+    """Every row of robot i's QP at this step, into the row buffers (``qp.RowBuffers``' blocks
+    values, indices, flags): own rows in slots 0-3, then the pair and obstacle rows of the
+    neighbours within ``candidate_radius_of`` + 1 m (slot 4 + k for the k-th other robot), then
+    ``qp.prepare_rows`` (the redundancy filter, normalisation and the clipped nominal input
+    (u0, u1)'s worst violation) and ``qp.pairs_in_qp``. The crowd comes as ``Crowd.arrays``,
+    the player's constants in the order of ``Player``. Returns ``(h1_x, h1_y, h3_x, h3_y,
+    h2_min, h4_min, rows built, rows kept, worst, pairs kept)``; h2_min over every cooperating
+    neighbour, h4_min over every obstacle (eliminated, or faulted and moving)."""
+    x, y, vx, vy, accel_limits = kinematics
+    obstacle, faulted = masks
+    accel_limit, speed_limit, width, length, radius, d0 = constants[:6]
+    gamma_playground, gamma_collision, gamma_velocity, kappa_low, kappa_up = constants[6:11]
+    ax, ay, b, out_ax, out_ay, out_b, pair_h, pair_out_h = values
+    slots, out_slots, pair_index, pair_out_ids = indices
+    kept, pair_out_obstacle = flags
+    reach = candidate_radius_of(
+        accel_limit, d0, gamma_collision, kappa_low, kappa_up, speed_max, accel_max
+    ) + 1.0  # fmt: skip
+    reach2 = reach * reach
     px, py, pvx, pvy = x[i], y[i], vx[i], vy[i]
     h1x, _, a1x, b1x = playground_axis(px, pvx, width, radius, gamma_playground, kappa_up)
     h1y, _, a1y, b1y = playground_axis(py, pvy, length, radius, gamma_playground, kappa_up)
@@ -302,8 +293,11 @@ def step_rows(
         slots, ax, ay, b, n, accel_limit, u0, u1, kept, out_slots, out_ax, out_ay, out_b
     )
     h2_min, h4_min = np.sqrt(d2_live) - d0, np.sqrt(d2_obstacle) - d0
-    pairs = pairs_in_qp(kept, n, pair_index, pair_h, ids, obstacle, faulted)
-    return (h1x, h1y, h3x, h3y, h2_min, h4_min, n, k, worst) + pairs
+    m = pairs_in_qp(
+        kept, n, pair_index, pair_h, ids, obstacle, faulted, pair_out_ids, pair_out_h,
+        pair_out_obstacle,
+    )  # fmt: skip
+    return h1x, h1y, h3x, h3y, h2_min, h4_min, n, k, worst, m
 
 
 def compile_step(barrier: str = 'paper') -> None:
@@ -313,50 +307,18 @@ def compile_step(barrier: str = 'paper') -> None:
     SafetyQP(1.0, 4).solve((1.0, 0.0), [[1.0, 0.0]], [-0.5])  # the kernels of an OSQP act
     crowd = Crowd.of([1, 2], [[1.0, 1.0], [2.0, 2.0]], np.zeros((2, 2)), [0.3, 0.3])
     estimated_braking_distance(1.0, 0.3, 0.0141)  # the run-out's, compiled
+    rows = RowBuffers(4 + 1 + 4)
+    blocks = (rows.values, rows.indices, rows.flags)
     if barrier == 'braking':
-        n = 4 + 1 + 4
-        rows = [np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n), np.zeros(n)]
+        constants = (0.3, 2.0, 5.0, 35.0, 0.3, 0.65, 5.0, 5.0, 5.0, 0.0141, 0.9, 0.5, 100.0)
+        constants += (0.01, 5e-5, 0.01, 0.01, 5e-5, 2e-3, 1e-4)
         braking.step_rows(
-            0,
-            *crowd.arrays,
-            *(0.3, 2.0, 5.0, 35.0, 0.3, 0.65, 5.0, 5.0, 5.0, 0.0141, 0.9, 0.5, 100.0),
-            *(0.01, 5e-5, 0.01, 0.01, 5e-5, 2e-3, 1e-4),
-            braking.DIRECTIONS,
-            0.0,
-            0.0,
-            *rows,
-            np.zeros(n, dtype=np.int64),
-            np.zeros(n),
-            np.zeros(n, dtype=np.bool_),
-            *rows,
+            0, *crowd.arrays, np.array(constants), braking.DIRECTIONS, 0.0, 0.0, *blocks
         )
         braking.backup_braking(0.0, 0.0, 0.3, -np.inf, np.inf, -np.inf, np.inf)
         return
-    n = 4 + 1
-    rows = [np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n), np.zeros(n)]
-    step_rows(
-        0,
-        *crowd.arrays,
-        0.3,
-        2.0,
-        5.0,
-        35.0,
-        0.3,
-        0.4,
-        5.0,
-        5.0,
-        5.0,
-        0.0141,
-        0.2368,
-        9.0,
-        0.0,
-        0.0,
-        *rows,
-        np.zeros(n, dtype=np.int64),
-        np.zeros(n),
-        np.zeros(n, dtype=np.bool_),
-        *rows,
-    )
+    constants = np.array((0.3, 2.0, 5.0, 35.0, 0.3, 0.4, 5.0, 5.0, 5.0, 0.0141, 0.2368))
+    step_rows(0, *crowd.arrays, constants, 0.0, 0.3, 0.0, 0.0, *blocks)
 
 
 class Player:
@@ -376,15 +338,12 @@ class Player:
             settings=qp_settings,
             policy='minimax' if self.braking else 'soft',
         )
-        self._pair_index = np.zeros(n, dtype=np.int64)  # crowd index of each pair row built
-        self._pair_h = np.zeros(n)  # its h_ij,2 (or h_ij,4; H of braking.py)
         P, rows = params, self.qp.rows
-        # step_rows' arguments that stay the same at every step
+        # step_rows' constants, in the order the kernel reads them
         if self.braking:
             self._sampled = braking.sampled_data(P.dt, P.kappa_low, P.kappa_up)
-            self._constants = tuple(
-                float(x)
-                for x in (
+            self._constants = np.array(
+                (
                     P.accel_limit,
                     P.speed_limit,
                     P.width,
@@ -405,12 +364,12 @@ class Player:
                     self._sampled.phi2_up,
                     braking.GUARD_BAND,
                     braking.GUARD_SLACK,
-                )
-            ) + (braking.DIRECTIONS,)
+                ),
+                dtype=float,
+            )
         else:
-            self._constants = tuple(
-                float(x)
-                for x in (
+            self._constants = np.array(
+                (
                     P.accel_limit,
                     P.speed_limit,
                     P.width,
@@ -422,21 +381,11 @@ class Player:
                     P.gamma_velocity,
                     P.kappa_low,
                     P.kappa_up,
-                )
+                ),
+                dtype=float,
             )
-        self._buffers = (
-            rows.slots,
-            rows.ax,
-            rows.ay,
-            rows.b,
-            self._pair_index,
-            self._pair_h,
-            rows.kept,
-            rows.out_slots,
-            rows.out_ax,
-            rows.out_ay,
-            rows.out_b,
-        )
+        self._rows = rows
+        self._buffers = (rows.values, rows.indices, rows.flags)
         self._grid = params.slot_grid() if params.finished_policy == 'slot' else None
         if params.barrier not in _compiled:
             compile_step(params.barrier)
@@ -506,46 +455,26 @@ class Player:
         un0, un1 = u_n.tolist()  # Python floats: clipped faster than numpy scalars
         u0, u1 = min(max(un0, -U), U), min(max(un1, -U), U)  # as np.clip
         if self.braking:
-            (
-                h1x,
-                h1y,
-                h3x,
-                h3y,
-                h2_min,
-                h4_min,
-                n,
-                k,
-                worst,
-                *guards,
-                pair_ids,
-                pair_h,
-                pair_obstacle,
-            ) = braking.step_rows(
-                i,
-                *crowd.arrays,
-                *self._constants,
-                u0,
-                u1,
-                *self._buffers,
+            h1x, h1y, h3x, h3y, h2_min, h4_min, n, k, worst, m, *guards = braking.step_rows(
+                i, *crowd.arrays, self._constants, braking.DIRECTIONS, u0, u1, *self._buffers
             )
             # fallback, should even stage 3 fail: the sampled-data backup braking (B6, B11)
             fallback = braking.backup_braking(vx, vy, U, *guards)
         else:
-            reach = candidate_radius(P, crowd) + 1.0
-            h1x, h1y, h3x, h3y, h2_min, h4_min, n, k, worst, pair_ids, pair_h, pair_obstacle = (
-                step_rows(
-                    i,
-                    *crowd.arrays,
-                    *self._constants,
-                    reach * reach,
-                    u0,
-                    u1,
-                    *self._buffers,
-                )
+            h1x, h1y, h3x, h3y, h2_min, h4_min, n, k, worst, m = step_rows(
+                i,
+                *crowd.arrays,
+                self._constants,
+                crowd.speed_max,
+                crowd.accel_max,
+                u0,
+                u1,
+                *self._buffers,
             )
             # fallback, should OSQP fail even on its soft stage: maximum braking -U sign(v)
             needed = worst > 0.0 or not self.qp.shortcut_nominal
             fallback = (-U * np.sign(vx), -U * np.sign(vy)) if needed else None
+        pair_ids, pair_h, pair_obstacle = self._rows.pairs(m)
         res = self.qp.solve_prepared(u_n, np.array([u0, u1]), n, k, worst, fallback_u=fallback)
         if self.braking and np.isfinite(guards).any():
             # the exact guards (B11): the QP's slack is for OSQP only

@@ -198,26 +198,19 @@ class QPResult:
 
 
 @njit(cache=True)
-def pairs_in_qp(kept, n, pair_index, pair_h, ids, obstacle, faulted):
-    """(ids, h, is_obstacle) of the neighbours whose pair rows 4..n-1 (crowd index pair_index,
-    barrier value pair_h, by row - 4) were kept for the QP, in row order. Rows from n on are no
-    neighbour's (the braking family's guards)."""
+def pairs_in_qp(kept, n, pair_index, pair_h, ids, obstacle, faulted, out_ids, out_h, out_obstacle):
+    """How many neighbours' pair rows 4..n-1 (crowd index pair_index, barrier value pair_h, by
+    row - 4) were kept for the QP; their ids, h and is_obstacle written to out_*, in row order.
+    Rows from n on are no neighbour's (the braking family's guards)."""
     m = 0
     for r in range(4, n):
         if kept[r]:
-            m += 1
-    out_ids = np.empty(m, dtype=ids.dtype)
-    out_h = np.empty(m)
-    out_obstacle = np.empty(m, dtype=np.bool_)
-    c = 0
-    for r in range(4, n):
-        if kept[r]:
             j = pair_index[r - 4]
-            out_ids[c] = ids[j]
-            out_h[c] = pair_h[r - 4]
-            out_obstacle[c] = obstacle[j] or faulted[j]
-            c += 1
-    return out_ids, out_h, out_obstacle
+            out_ids[m] = ids[j]
+            out_h[m] = pair_h[r - 4]
+            out_obstacle[m] = obstacle[j] or faulted[j]
+            m += 1
+    return m
 
 
 @njit(cache=True, error_model='numpy')
@@ -345,16 +338,28 @@ def slack_and_violation(a, b, keep, group, u0, u1):
     return slack, worst
 
 
+_NO_PAIRS = (np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.bool_))
+for _a in _NO_PAIRS:
+    _a.flags.writeable = False
+
+
 class RowBuffers:
-    """Work arrays for up to R rows: the rows as built (slots, ax, ay, b), the kept mask, and
-    the kept rows normalised (out_*); reused at every step."""
+    """Work arrays for up to R rows, reused at every step: the rows as built (slots, ax, ay, b),
+    the kept mask, the kept rows normalised (out_*), each pair row's neighbour (pair_index, by
+    row - 4) and barrier value (pair_h), and the pairs kept for the QP (pair_out_*).
+
+    They live in three blocks (``values``, ``indices``, ``flags``; the named arrays are views of
+    their rows) because a compiled call costs about 80 ns per array argument: the step kernels
+    take the three blocks, not eleven arrays."""
 
     def __init__(self, R: int):
-        self.slots = np.zeros(R, dtype=np.int64)
-        self.ax, self.ay, self.b = np.zeros(R), np.zeros(R), np.zeros(R)
-        self.kept = np.zeros(R, dtype=np.bool_)
-        self.out_slots = np.zeros(R, dtype=np.int64)
-        self.out_ax, self.out_ay, self.out_b = np.zeros(R), np.zeros(R), np.zeros(R)
+        self.values = np.zeros((8, R))
+        self.indices = np.zeros((4, R), dtype=np.int64)
+        self.flags = np.zeros((2, R), dtype=np.bool_)
+        self.ax, self.ay, self.b, self.out_ax, self.out_ay, self.out_b = self.values[:6]
+        self.pair_h, self.pair_out_h = self.values[6:]
+        self.slots, self.out_slots, self.pair_index, self.pair_out_ids = self.indices
+        self.kept, self.pair_out_obstacle = self.flags
 
     def prepare(self, n: int, accel_limit: float, u_c) -> tuple[int, float]:
         return prepare_rows(
@@ -371,6 +376,18 @@ class RowBuffers:
             self.out_ax,
             self.out_ay,
             self.out_b,
+        )
+
+    def pairs(self, m: int) -> tuple:
+        """(ids, h, is_obstacle) of the m pairs a step kernel kept for the QP, as new arrays (the
+        buffers are overwritten at the next step); none: shared read-only empty arrays (most
+        acts keep no pair row, and three new arrays cost about 1 us)."""
+        if m == 0:
+            return _NO_PAIRS
+        return (
+            self.pair_out_ids[:m].copy(),
+            self.pair_out_h[:m].copy(),
+            self.pair_out_obstacle[:m].copy(),
         )
 
 
