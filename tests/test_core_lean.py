@@ -33,7 +33,8 @@ def capture_rows(monkeypatch):
 
     def lean(self, u_nominal, u_c, n, k, worst, fallback_u=None):
         result = lean_solve(self, u_nominal, u_c, n, k, worst, fallback_u)
-        r, kept = self.rows, result.kept
+        r = self.rows
+        kept = r.kept[:n]  # as this solve left them
         seen['lean'].append(
             dict(
                 zip(r.slots[:n][kept].tolist(), zip(r.ax[:n][kept], r.ay[:n][kept], r.b[:n][kept]))

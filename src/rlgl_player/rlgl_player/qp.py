@@ -180,8 +180,8 @@ class QPResult:
     slack: (3,) slack of (velocity, playground, collision) groups at the applied u.
     max_violation: max over the rows of the ORIGINAL hard problem of the normalised
         violation ``(a^T u - b)/|a|`` at the applied u (<= 0 means all satisfied).
-    n_rows: rows given to OSQP after the redundancy filter; kept: which of the rows given they
-        are (bool, one per row given).
+    n_rows: rows given to OSQP after the redundancy filter (which ones: ``SafetyQP.rows.kept``
+        until the next solve).
     """
 
     status: int
@@ -194,7 +194,6 @@ class QPResult:
     slack: np.ndarray
     max_violation: float
     n_rows: int
-    kept: np.ndarray  # which of the rows given were not redundant (so entered the QP)
 
 
 @njit(cache=True)
@@ -518,7 +517,6 @@ class SafetyQP:
         common case, u_c satisfying every kept row, costs nothing more."""
         R, U = self.R, self.U
         rows = self.rows
-        kept = rows.kept[:n].copy()
         if self.shortcut_nominal and worst <= 0.0:
             self._x_ws, self._y_ws = u_c, None  # the next OSQP call starts from here, duals 0
             return QPResult(
@@ -532,7 +530,6 @@ class SafetyQP:
                 slack=_NO_SLACK,
                 max_violation=worst,
                 n_rows=k,
-                kept=kept,
             )
         un = np.asarray(u_nominal, dtype=float)
         lay = self._layout(collision_rows(rows.out_slots, k))
@@ -628,7 +625,6 @@ class SafetyQP:
             slack=slack,
             max_violation=max_violation,
             n_rows=k,
-            kept=kept,
         )
 
 
