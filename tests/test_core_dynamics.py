@@ -1,4 +1,5 @@
-"""ZOH integrator (rlgl_world.core.dynamics.zoh_step) against a tight numerical integration."""
+"""ZOH integrator (rlgl_world.core.dynamics) against a tight numerical integration, and the
+world's compiled step against the numpy expressions."""
 
 import numpy as np
 from hypothesis import example, given
@@ -6,7 +7,7 @@ from hypothesis import strategies as st
 from references import examples
 from scipy.integrate import solve_ivp
 
-from rlgl_world.core.dynamics import zoh_step
+from rlgl_world.core.dynamics import step_live, zoh_coefficients, zoh_step
 
 KL, KU = 0.0141, 0.2368
 
@@ -65,3 +66,34 @@ def test_zoh_small_kappa_dt_continuity():
         pe, ve = ivp(p[0], v[0], u[0], kappa, 1.0)
         np.testing.assert_allclose(pz[0], pe, rtol=1e-12)
         np.testing.assert_allclose(vz[0], ve, rtol=1e-12)
+
+
+finite = st.floats(-1e3, 1e3, allow_subnormal=True)
+
+
+@examples(100)
+@given(
+    n=st.integers(1, 6),
+    data=st.data(),
+    dt=st.sampled_from([1e-3, 0.01, 0.1]),
+)
+def test_step_live_is_the_numpy_step_bit_for_bit(n, data, dt):
+    """step_live: inputs clipped to each robot's box (NaN stays NaN, as np.clip), zoh_step for
+    the live robots, the others kept in place at rest; the same bits as numpy gives."""
+
+    def arrays(shape, elements):
+        return np.array(data.draw(st.lists(elements, min_size=n * shape, max_size=n * shape)))
+
+    p = arrays(2, finite).reshape(n, 2)
+    v = arrays(2, st.floats(-5, 5)).reshape(n, 2)
+    u = arrays(2, st.one_of(finite, st.just(np.nan), st.just(-0.0))).reshape(n, 2)
+    accel = arrays(1, st.floats(0.01, 2.0))
+    kappa = arrays(1, st.one_of(st.floats(KL, KU), st.just(0.0)))
+    live = arrays(1, st.booleans()).astype(bool)
+    coefficients = zoh_coefficients(kappa, dt)
+    p_new, v_new = step_live(p, v, u, accel, live, *coefficients)
+    clipped = np.clip(u, -accel[:, None], accel[:, None])
+    p_ref, v_ref = zoh_step(p, v, clipped, kappa, dt, coefficients)
+    p_ref = np.where(live[:, None], p_ref, p)
+    v_ref = np.where(live[:, None], v_ref, 0.0)
+    assert p_new.tobytes() == p_ref.tobytes() and v_new.tobytes() == v_ref.tobytes()

@@ -11,7 +11,7 @@ One step k (t_k = k dt):
    ``finished`` mask = status FINISHED, from which each player derives its parking slot
    under finished_policy 'slot'), in id order;
 2. ``World.step(u)`` integrates every non-eliminated robot over [t_k, t_k + dt] with its
-   true kappa (exact ZOH, ``dynamics.zoh_step``), sets t_{k+1}, runs the referee on the
+   true kappa (exact ZOH, ``dynamics.step_live``), sets t_{k+1}, runs the referee on the
    new state, freezes newly eliminated robots (v = 0).
 Fault policy: a robot whose player failed (missed the deadline, sent a bad command, its process
 ended) gets status FAULT with one FAULT verdict naming the cause, and maximum braking
@@ -29,7 +29,7 @@ import numpy as np
 from rlgl_doll.schedule import LightState
 from rlgl_player.controller import Crowd, Player
 
-from .dynamics import zoh_coefficients, zoh_step
+from .dynamics import step_live, zoh_coefficients
 from .referee import Referee, Status, Verdict, VerdictKind
 from .scenario import Scenario
 from .trajectory import Trajectory
@@ -91,13 +91,16 @@ class World:
                     f'{reason}: maximum braking from now on',
                 )
             )
-        live = self.status != Status.ELIMINATED
         for i in np.flatnonzero(self.status == Status.FAULT):
             u[i] = self.fault_input(i)
-        u = np.clip(u, -self.accel_limits[:, None], self.accel_limits[:, None])
-        p_new, v_new = zoh_step(self.positions, self.velocities, u, self.kappa, self.dt, self._zoh)
-        self.positions = np.where(live[:, None], p_new, self.positions)
-        self.velocities = np.where(live[:, None], v_new, 0.0)
+        self.positions, self.velocities = step_live(
+            self.positions,
+            self.velocities,
+            u,
+            self.accel_limits,
+            self.status != Status.ELIMINATED,
+            *self._zoh,
+        )
         self.step_index += 1
         self.t = self.step_index * self.dt
         verdicts += self.referee.judge(
