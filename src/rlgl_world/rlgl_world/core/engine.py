@@ -57,6 +57,9 @@ class World:
         self.velocities = np.zeros_like(self.positions)
         self.status = np.full(len(robots), Status.PLAYING, dtype=np.int8)
         self._index = {int(rid): i for i, rid in enumerate(self.ids)}
+        # compiled (or loaded from numba's cache) now, not within the first step's deadline
+        step_live(self.positions, self.velocities, self.velocities, self.accel_limits,
+                  self.status != Status.ELIMINATED, *self._zoh)  # fmt: skip
 
     @property
     def n(self) -> int:
