@@ -485,23 +485,25 @@ class Player:
             )
             if not np.array_equal(u, res.u):
                 res = dataclasses.replace(res, u=u)
+        run_out = mode == Mode.RUN_OUT
+        # positional, in the order of the fields: keywords cost 0.5 us of the act's 6
         return ControlResult(
-            u=res.u,
-            u_nominal=u_n,
-            mode=mode,
-            phase_k=phase.k,
-            green=phase.green,
-            t_hat=t_hat,
-            qp=res,
-            h1=(h1x, h1y),
-            h3=(h3x, h3y),
-            pair_ids=pair_ids,
-            pair_h=pair_h,
-            pair_obstacle=pair_obstacle,
-            h2_min=float(h2_min),
-            h4_min=float(h4_min),
-            slot=self.slot if mode == Mode.RUN_OUT else None,
-            runout_stage=self.runout_stage if mode == Mode.RUN_OUT else -1,
+            res.u,
+            u_n,
+            mode,
+            phase.k,
+            phase.green,
+            t_hat,
+            res,
+            (h1x, h1y),
+            (h3x, h3y),
+            pair_ids,
+            pair_h,
+            pair_obstacle,
+            float(h2_min),
+            float(h4_min),
+            self.slot if run_out else None,
+            self.runout_stage if run_out else -1,
         )
 
     def _runout_nominal(self, p, v) -> np.ndarray:

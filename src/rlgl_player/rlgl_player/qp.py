@@ -519,18 +519,9 @@ class SafetyQP:
         rows = self.rows
         if self.shortcut_nominal and worst <= 0.0:
             self._x_ws, self._y_ws = u_c, None  # the next OSQP call starts from here, duals 0
-            return QPResult(
-                status=QPStatus.SOLVED,
-                u=u_c,
-                applied='nominal',
-                stage=1,
-                iterations=0,
-                solve_time=0.0,
-                stage_status=(),
-                slack=_NO_SLACK,
-                max_violation=worst,
-                n_rows=k,
-            )
+            # positional, in the order of the fields (status, u, applied, stage, iterations,
+            # solve_time, stage_status, slack, max_violation, n_rows): keywords cost 0.3 us
+            return QPResult(QPStatus.SOLVED, u_c, 'nominal', 1, 0, 0.0, (), _NO_SLACK, worst, k)
         un = np.asarray(u_nominal, dtype=float)
         lay = self._layout(collision_rows(rows.out_slots, k))
         C = len(lay.group)
@@ -570,14 +561,15 @@ class SafetyQP:
             st = int(info.status_val)
             stage_status.append(st)
             if st in _ACCEPT:
-                x = np.array(s.solution.x, dtype=float)
+                solution = s.solution
+                x = np.array(solution.x, dtype=float)
                 worst = worst_hard_row(
                     an, bn, keep, group, _UB_STAGE[stage - 1], clip_box(x[0], U), clip_box(x[1], U)
                 )
                 if worst <= self.feas_tol:
                     x_acc = x
                     self._x_ws = x.copy()
-                    self._y_ws = duals_by_slot(s.solution.y, lay.place, rows.out_slots, k, R, C)
+                    self._y_ws = duals_by_slot(solution.y, lay.place, rows.out_slots, k, R, C)
                     stage_acc = stage
                     break
             if stage == 1 and self.policy == 'minimax':
@@ -602,7 +594,7 @@ class SafetyQP:
                 x_acc, stage_acc, applied = u_mm, 3, 'minimax'
                 self._x_ws, self._y_ws = u_mm, None
         if x_acc is not None:
-            u_app = np.clip(x_acc[:2], -U, U)
+            u_app = np.array([clip_box(x_acc[0], U), clip_box(x_acc[1], U)])  # np.clip: 2 us
             applied = applied or ('qp', 'velocity_relaxed', 'soft')[stage_acc - 1]
             status = (QPStatus.SOLVED, QPStatus.RELAXED, QPStatus.INFEASIBLE)[stage_acc - 1]
         else:
