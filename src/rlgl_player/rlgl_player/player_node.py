@@ -38,16 +38,18 @@ REQUIRED = {
 
 
 class ParsedState:
-    """One /world/state: its fields (``state``), the Crowd of every robot in it, and each
-    robot's index. Eliminated robots are obstacles, faulted ones moving obstacles; the finished
-    ones are marked (they pick parking slots)."""
+    """One /world/state: its fields (``state``), the Crowd of every robot in it, each robot's
+    index, and the ids of the robots that do not act (eliminated or faulted). Eliminated robots
+    are obstacles, faulted ones moving obstacles; the finished ones are marked (they pick parking
+    slots)."""
 
-    __slots__ = ('state', 'crowd', 'index')
+    __slots__ = ('state', 'crowd', 'index', 'not_acting')
 
     def __init__(self, data: bytes):
         """ValueError naming what is wrong for bytes that are not a well-formed WorldState."""
         self.state = state = STATE_CODEC.decode(data)
         status = state.status
+        eliminated, faulted = status == WorldState.ELIMINATED, status == WorldState.FAULT
         try:
             self.crowd = Crowd(
                 state.id.astype(int),
@@ -56,13 +58,15 @@ class ParsedState:
                 state.vx,
                 state.vy,
                 state.accel_limit,
-                status == WorldState.ELIMINATED,
+                eliminated,
                 status == WorldState.FINISHED,
-                status == WorldState.FAULT,
+                faulted,
             )
         except ValueError as exc:
             raise ValueError(f'world state {state.step}: {exc}') from None
-        self.index = dict(zip(state.id.tolist(), range(len(state.id))))
+        ids = state.id.tolist()
+        self.index = dict(zip(ids, range(len(ids))))
+        self.not_acting = frozenset(state.id[eliminated | faulted].tolist())
 
 
 _last_parsed: tuple[bytes, ParsedState] | None = None
@@ -219,7 +223,7 @@ class PlayerNode(Node):
             self._pending = None
             return
         own = parsed.index.get(self.robot_id)
-        if own is None or state.status[own] in (WorldState.ELIMINATED, WorldState.FAULT):
+        if own is None or self.robot_id in parsed.not_acting:
             self._pending = None
             return
         phase = self.controller.schedule.phase_at(state.time)
