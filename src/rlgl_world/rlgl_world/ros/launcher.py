@@ -59,15 +59,15 @@ def parameters_file(
     """The ROS parameters of every node of a game, keyed by fully qualified node name.
 
     World and players get the game's id: a player left to pick the first id it hears could
-    join another game running on the domain. The doll runs on /clock (use_sim_time); players
-    do not: they act on each state's own time, and N more /clock subscribers cost the world a
-    delivery to each of them every step. Nor does the recorder: it stamps each message with the
-    time the message carries.
+    join another game running on the domain. No node of a game sets use_sim_time: the doll
+    reads /clock itself (use_sim_time would add rclpy's own /clock subscription: a second
+    delivery every step, and its callback alone took 11 us a step by timers), players act on each
+    state's own time (N more /clock subscribers would cost the world a delivery to each of them
+    every step), and the recorder stamps each message with the time the message carries.
     """
     params = {
         '/doll': {
             'ros__parameters': {
-                'use_sim_time': True,
                 'green_times': list(scenario.schedule.green),
                 'red_times': list(scenario.schedule.red),
             }
