@@ -14,9 +14,11 @@ from rlgl_player.barriers import (
     playground_hddot,
     playground_rows,
     redundant_over_box,
+    redundant_rows,
     velocity_hdot,
     velocity_rows,
 )
+from rlgl_player.controller import candidate_radius_of
 from rlgl_world.core.dynamics import zoh_step
 
 KL, KU = 0.0141, 0.2368
@@ -265,3 +267,30 @@ def test_faulted_robot_row_safe_for_all_kappa(p, v, pj, vj, ki, kj, ui, Uj):
     hdd = pair_hddot(p, v, ui, ki, pj[None], vj[None], uj[None], [kj])[0]
     b_true = d * (hdd + 2 * G * hdot + G * G * h) + np.array([ax, ay]) @ ui
     assert b <= b_true + 1e-9 * (1 + abs(b_true))
+
+
+@SET
+@given(
+    v=vel,
+    vj=vel,
+    Ui=fl(0.05, 1.0),
+    Uj=fl(0.05, 1.0),
+    angle=fl(0.0, 2 * np.pi),
+    beyond=fl(0.0, 20.0),
+    kind=st.sampled_from(['cooperating', 'obstacle', 'faulted']),
+)
+def test_a_neighbour_beyond_the_candidate_radius_has_a_redundant_row(
+    v, vj, Ui, Uj, angle, beyond, kind
+):
+    """The candidate rule (controller module docstring) is exact: a neighbour farther than
+    R_i = candidate_radius_of(...), with every speed at most the crowd's largest and U_j at most
+    its largest accel limit, has a row that holds for every u in the box, so leaving it out
+    cannot change the QP."""
+    speed_max = max(np.hypot(*v), np.hypot(*vj))
+    R = candidate_radius_of(Ui, D0, G, KL, KU, speed_max, max(Ui, Uj))
+    p = np.array([2.5, 17.0])
+    pj = p + (R + beyond) * np.array([np.cos(angle), np.sin(angle)])
+    obstacle, faulted = kind == 'obstacle', kind == 'faulted'
+    vj = np.zeros(2) if obstacle else vj
+    _, _, ax, ay, b = pair_row(*p, *v, Ui, *pj, *vj, Uj, obstacle, D0, G, KL, KU, faulted)
+    assert redundant_rows(ax, ay, b, Ui), (R, ax, ay, b)

@@ -45,12 +45,13 @@ by ``qp.prepare_rows``, which ``step_rows`` ends with (to all rows, the own ones
 Candidate neighbours (exact): a row can only be kept if ``d_ij <= R_i`` with
 ``R_i = d0 + (c + sqrt(2) (U_i + U_max)) / gamma^2``, ``c = s (2 kappa_up + (kappa_up -
 kappa_low) + 4 gamma)``, ``s`` the largest speed in the crowd and ``U_max`` the largest
-accel limit (``candidate_radius``): beyond it ``b_ij >= d [gamma^2 (d - d0) - c]`` (every
+accel limit (``candidate_radius_of``): beyond it ``b_ij >= d [gamma^2 (d - d0) - c]`` (every
 velocity term bounded by ``d s``, the tangential term ``|v_ij|^2 - (p_ij^T v_ij / d)^2``
 dropped as >= 0) exceeds ``U_i sqrt(2) d / share >= U_i |p_ij|_1 / share``.  Rows are
 computed only for neighbours within ``R_i + 1`` m (the metre keeps rounding at the border
 from deciding anything), so a step costs O(N) for the distances and O(candidates) for
-the rows, and gives the same rows and answers as computing every neighbour.  h2_min and
+the rows, and gives the same rows and answers as computing every neighbour (a property
+test in tests/test_core_barriers.py holds every row beyond R_i redundant).  h2_min and
 h4_min are still taken over every neighbour.  The QP's row layout is fixed: slot 4 + k for
 the k-th other robot in the crowd's order.
 """
@@ -83,7 +84,7 @@ from .nominal import (
 from .params import PlayerParams
 from .qp import QPResult, RowBuffers, SafetyQP, pairs_in_qp, prepare_rows
 
-__all__ = ['Crowd', 'ControlResult', 'Player', 'candidate_radius', 'compile_step']
+__all__ = ['Crowd', 'ControlResult', 'Player', 'candidate_radius_of', 'compile_step']
 
 _compiled = set()  # the barrier families whose kernels compile_step has compiled in this process
 
@@ -171,20 +172,6 @@ def candidate_radius_of(
     c = speed_max * (2.0 * kappa_up + (kappa_up - kappa_low) + 4.0 * gamma_collision)
     reach = (c + math.sqrt(2.0) * (accel_limit + accel_max)) / (gamma_collision * gamma_collision)
     return d0 + reach
-
-
-def candidate_radius(params, crowd: Crowd) -> float:
-    """``R_i`` of the module docstring: beyond it every pair row is redundant over the box."""
-    P = params
-    return candidate_radius_of(
-        P.accel_limit,
-        P.d0,
-        P.gamma_collision,
-        P.kappa_low,
-        P.kappa_up,
-        crowd.speed_max,
-        crowd.accel_max,
-    )
 
 
 @dataclass(slots=True)
