@@ -38,6 +38,15 @@ def test_bench_writes_every_run_with_its_measurements(tmp_path):
     assert results['paper_game']['sim_s'] == 1.0 and results['paper_game']['rtf'] > 0
     assert results['floor']['robots'] == 2 and results['floor']['rtf'] > 0
     assert results['repeats'] == 2 and len(results['floor']['rtf_runs']) == 2
+    # the game's rate over the floor's of the same round (the floor runs right after the game)
+    game_runs = next(
+        r['rtf_runs']
+        for r in results['scaling']
+        if (r['robots'], r['mode'], r['processes']) == (2, 'graph', 1)
+    )
+    ratios = [g / f for g, f in zip(game_runs, results['floor']['rtf_runs'], strict=True)]
+    assert results['floor']['paper_to_floor_runs'] == ratios
+    assert results['floor']['paper_to_floor'] == min(ratios)  # the lower median of two
     assert results['engine'].keys() == {'robots', 'rtf', 'act_us_p50', 'act_us_p95'}
     assert 0 < results['engine']['act_us_p50'] <= results['engine']['act_us_p95']
     runs = {(r['robots'], r['mode'], r['processes']): r for r in results['scaling']}

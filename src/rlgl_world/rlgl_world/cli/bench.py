@@ -15,8 +15,10 @@ in Command.act_time), peak resident memory (every process's own high-water mark 
 launcher's, its worker's and the bag writer's; PeakMemory) and bag bytes per robot-step.
 Machines here are shared and noisy, so the results are read as ratios of measurements taken in
 one run, and every configuration is run --repeats times (default 3), in rounds, and reported by
-its run of median real-time factor (with every run's rate in rtf_runs); they are written with
-the machine's description to bench/results.json (summarised in the README).
+its run of median real-time factor (with every run's rate in rtf_runs). The floor runs right
+after the paper game in each round, and the game's rate over the floor's of the same round is
+kept round by round (floor.paper_to_floor_runs, median paper_to_floor). The results are written
+with the machine's description to bench/results.json (summarised in the README).
 
 The soak plays short games back to back in this one process, engine games first and then
 node-graph games (`play_game`, each with its own rclpy context, executor, nodes and bag), and
@@ -326,7 +328,9 @@ def speed(paper, scaling, scaling_duration, repeats: int, out: Path) -> int:
         configs += [('graph', scenario, 1), ('graph', scenario, 2), ('engine', scenario, 1)]
     if paper.n_robots not in scaling:
         configs += [('graph', paper, 1), ('engine', paper, 1)]
-    configs.append(('floor', paper, 1))
+    # the floor right after the paper game it is compared with, round by round: the machine's
+    # speed drifts over minutes, and runs next to each other drift least
+    configs.insert(configs.index(('graph', paper, 1)) + 1, ('floor', paper, 1))
     measured = [[] for _ in configs]
     for round_ in range(repeats):
         print(f'round {round_ + 1} of {repeats}', flush=True)
@@ -339,13 +343,24 @@ def speed(paper, scaling, scaling_duration, repeats: int, out: Path) -> int:
     game = results_of[('graph', paper.n_robots, 1)]
     engine = results_of[('engine', paper.n_robots, 1)]
     floor = results_of[('floor', paper.n_robots, 1)]
+    game_runs, floor_runs = (
+        measured[configs.index((mode, paper, 1))] for mode in ('graph', 'floor')
+    )
+    floor['paper_to_floor_runs'] = [
+        g['rtf'] / f['rtf'] for g, f in zip(game_runs, floor_runs, strict=True)
+    ]
+    ratios = sorted(floor['paper_to_floor_runs'])
+    floor['paper_to_floor'] = ratios[(len(ratios) - 1) // 2]  # the lower median, as median_run
     results = {
         'date': datetime.datetime.now().isoformat(timespec='seconds'),
         'machine': machine(),
         'wall_s': time.monotonic() - wall0,
         'repeats': repeats,
         'paper_game': {k: game[k] for k in ('robots', 'processes', 'sim_s', 'wall_s', 'rtf')},
-        'floor': {k: floor[k] for k in ('robots', 'rtf', 'rtf_runs')},
+        'floor': {
+            k: floor[k]
+            for k in ('robots', 'rtf', 'rtf_runs', 'paper_to_floor', 'paper_to_floor_runs')
+        },
         'engine': {k: engine[k] for k in ('robots', 'rtf', 'act_us_p50', 'act_us_p95')},
         'scaling': [
             results_of[(mode, scenario.n_robots, processes)]
@@ -374,7 +389,9 @@ def format_speed(results: dict) -> str:
         f'Medians of {results["repeats"]} runs each (lowest-highest in brackets). Paper game '
         f'through the graph, one process, recorded: real-time factor {game["rtf"]:.2f}'
         f'{spread(game_runs)}, {game["sim_s"]:g} s in {game["wall_s"]:.1f} s; the bare graph of '
-        f'the same shape (floor): {floor["rtf"]:.2f}{spread(floor["rtf_runs"])}; the engine: '
+        f'the same shape (floor): {floor["rtf"]:.2f}{spread(floor["rtf_runs"])}, measured right '
+        f'after the game in each round, the game at {floor["paper_to_floor"]:.2f}'
+        f'{spread(floor["paper_to_floor_runs"])} of its rate, round by round; the engine: '
         f'{engine["rtf"]:.2f}, act p50 {engine["act_us_p50"]:.1f} us, p95 '
         f'{engine["act_us_p95"]:.1f} us.',
         '',
