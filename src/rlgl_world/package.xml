@@ -19,6 +19,7 @@
   <!-- Python packages: rosdep keys of rosdistro, or of ../../rosdep/rlgl.yaml (the *-pip ones) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-numba-pip</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
