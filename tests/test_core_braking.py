@@ -137,9 +137,8 @@ def crowd_rows(i, ids, P, V, U, dead=None, faulted=None, speed_limit=2.0):
         braking.GUARD_SLACK,
     )
     out = braking.step_rows(
-        i, *crowd.arrays, np.array(constants), braking.DIRECTIONS, 0.0, 0.0, rows.values,
-        rows.indices, rows.flags,
-    )  # fmt: skip
+        i, *crowd.arrays, np.array(constants), braking.DIRECTIONS, 0.0, 0.0, *rows.blocks
+    )
     out = out[:9] + out[10:] + rows.pairs(out[9])
     n = out[6]
     A = np.stack([rows.ax[:n], rows.ay[:n]], axis=1)

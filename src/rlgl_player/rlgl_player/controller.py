@@ -295,8 +295,7 @@ def compile_step(barrier: str = 'paper') -> None:
     SafetyQP(1.0, 4).solve((1.0, 0.0), [[1.0, 0.0]], [-0.5])  # the kernels of an OSQP act
     crowd = Crowd.of([1, 2], [[1.0, 1.0], [2.0, 2.0]], np.zeros((2, 2)), [0.3, 0.3])
     estimated_braking_distance(1.0, 0.3, 0.0141)  # the run-out's, compiled
-    rows = RowBuffers(4 + 1 + 4)
-    blocks = (rows.values, rows.indices, rows.flags)
+    blocks = RowBuffers(4 + 1 + 4).blocks
     if barrier == 'braking':
         constants = (0.3, 2.0, 5.0, 35.0, 0.3, 0.65, 5.0, 5.0, 5.0, 0.0141, 0.9, 0.5, 100.0)
         constants += (0.01, 5e-5, 0.01, 0.01, 5e-5, 2e-3, 1e-4)
@@ -326,7 +325,7 @@ class Player:
             settings=qp_settings,
             policy='minimax' if self.braking else 'soft',
         )
-        P, rows = params, self.qp.rows
+        P = params
         # step_rows' constants, in the order the kernel reads them
         if self.braking:
             self._sampled = braking.sampled_data(P.dt, P.kappa_low, P.kappa_up)
@@ -372,8 +371,6 @@ class Player:
                 ),
                 dtype=float,
             )
-        self._rows = rows
-        self._buffers = (rows.values, rows.indices, rows.flags)
         self._grid = params.slot_grid() if params.finished_policy == 'slot' else None
         if params.barrier not in _compiled:
             compile_step(params.barrier)
@@ -439,12 +436,12 @@ class Player:
             u_n = self._runout_nominal((float(crowd.x[i]), float(crowd.y[i])), (vx, vy))
         else:
             u_n = nominal_control(mode, (vx, vy), P.accel_limit, P.k_gain, P.brake_law, P.tanh_eps)
-        U = P.accel_limit
+        U, rows = P.accel_limit, self.qp.rows
         un0, un1 = u_n.tolist()  # Python floats: clipped faster than numpy scalars
         u0, u1 = min(max(un0, -U), U), min(max(un1, -U), U)  # as np.clip
         if self.braking:
             h1x, h1y, h3x, h3y, h2_min, h4_min, n, k, worst, m, *guards = braking.step_rows(
-                i, *crowd.arrays, self._constants, braking.DIRECTIONS, u0, u1, *self._buffers
+                i, *crowd.arrays, self._constants, braking.DIRECTIONS, u0, u1, *rows.blocks
             )
             # fallback, should even stage 3 fail: the sampled-data backup braking (B6, B11)
             fallback = braking.backup_braking(vx, vy, U, *guards)
@@ -457,12 +454,12 @@ class Player:
                 crowd.accel_max,
                 u0,
                 u1,
-                *self._buffers,
+                *rows.blocks,
             )
             # fallback, should OSQP fail even on its soft stage: maximum braking -U sign(v)
             needed = worst > 0.0 or not self.qp.shortcut_nominal
             fallback = (-U * np.sign(vx), -U * np.sign(vy)) if needed else None
-        pair_ids, pair_h, pair_obstacle = self._rows.pairs(m)
+        pair_ids, pair_h, pair_obstacle = rows.pairs(m)
         res = self.qp.solve_prepared(u_n, np.array([u0, u1]), n, k, worst, fallback_u=fallback)
         if self.braking and np.isfinite(guards).any():
             # the exact guards (B11): the QP's slack is for OSQP only

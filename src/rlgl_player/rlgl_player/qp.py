@@ -359,6 +359,7 @@ class RowBuffers:
         self.pair_h, self.pair_out_h = self.values[6:]
         self.slots, self.out_slots, self.pair_index, self.pair_out_ids = self.indices
         self.kept, self.pair_out_obstacle = self.flags
+        self.blocks = (self.values, self.indices, self.flags)  # what the step kernels take
 
     def prepare(self, n: int, accel_limit: float, u_c) -> tuple[int, float]:
         return prepare_rows(
