@@ -1,8 +1,10 @@
 import math
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
-from rlgl_doll.schedule import Schedule
+from rlgl_doll.schedule import TIME_TOL, Schedule
 
 
 def test_paper_schedule_phases():
@@ -53,3 +55,35 @@ def test_schedule_dict_round_trip():
     assert Schedule.from_dict('paper') == s
     with pytest.raises(ValueError, match='red\\[2\\]'):
         Schedule.from_dict({'green': [0, 8], 'red': [7, 'never']})
+
+
+def phase_by_definition(s: Schedule, t: float) -> tuple:
+    """(k, green, start, next_change) at t, straight from Assumption as:red-green-time: phase k
+    is [t_g_k, t_g_{k+1}), green before t_r_k, a boundary b reached at t >= b - TIME_TOL."""
+    reached = [k for k in range(s.n_phases) if t + TIME_TOL >= s.green[k]]
+    k = reached[-1] if reached else 0
+    following = s.green[k + 1] if k + 1 < s.n_phases else math.inf
+    if t + TIME_TOL >= s.red[k]:
+        return (k + 1, False, s.red[k], following)
+    return (k + 1, True, s.green[k], s.red[k])
+
+
+@st.composite
+def schedules_and_times(draw):
+    gaps = draw(st.lists(st.floats(1e-3, 20.0), min_size=1, max_size=17))
+    times = [0.0]
+    for gap in gaps:
+        times.append(times[-1] + gap)
+    times = times if len(times) % 2 == 0 else times[:-1]
+    s = Schedule(green=tuple(times[0::2]), red=tuple(times[1:-1:2]) + (math.inf,))
+    boundary = draw(st.sampled_from(times))
+    near = boundary + draw(st.sampled_from((-1e-6, -2e-9, -5e-10, 0.0, 5e-10, 1e-6)))
+    t = draw(st.one_of(st.just(near), st.floats(-1.0, times[-1] + 10.0)))
+    return s, t
+
+
+@given(schedules_and_times())
+def test_phase_at_is_the_definition(case):
+    s, t = case
+    ph = s.phase_at(t)
+    assert (ph.k, ph.green, ph.start, ph.next_change) == phase_by_definition(s, t)

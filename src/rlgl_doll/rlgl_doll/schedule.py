@@ -111,6 +111,15 @@ class Schedule:
                         f'schedule.green[{k + 2}] = {g[k + 1]!r} must be later than '
                         f'red[{k + 1}] = {r[k]!r}'
                     )
+        # Every light of the schedule in order, and its Phase, made once: phase_at is asked by
+        # every player each step, and a frozen dataclass costs microseconds to make.
+        bounds, phases = [], []
+        for k in range(len(g)):
+            nxt = g[k + 1] if k + 1 < len(g) else math.inf
+            bounds += [g[k], r[k]]
+            phases += [Phase(k + 1, True, g[k], r[k]), Phase(k + 1, False, r[k], nxt)]
+        object.__setattr__(self, '_bounds', tuple(bounds))
+        object.__setattr__(self, '_phases', tuple(phases))
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -133,21 +142,9 @@ class Schedule:
         return max(k, 1)
 
     def phase_at(self, t: float) -> Phase:
-        """Phase containing ``t`` (boundaries reached within ``TIME_TOL``)."""
-        last = self.__dict__.get('_last_phase')  # every robot of a step asks for the same t
-        if last is not None and last[0] == t:
-            return last[1]
-        phase = self._phase_at(t)
-        object.__setattr__(self, '_last_phase', (t, phase))
-        return phase
-
-    def _phase_at(self, t: float) -> Phase:
-        k = self.phase_index(t)
-        tg, tr = self.green[k - 1], self.red[k - 1]
-        if t + TIME_TOL >= tr:
-            nxt = self.green[k] if k < len(self.green) else math.inf
-            return Phase(k=k, green=False, start=tr, next_change=nxt)
-        return Phase(k=k, green=True, start=tg, next_change=tr)
+        """Phase containing ``t`` (boundaries reached within ``TIME_TOL``; times before 0 are
+        in the first green)."""
+        return self._phases[max(bisect.bisect_right(self._bounds, t + TIME_TOL) - 1, 0)]
 
     def is_green(self, t: float) -> bool:
         return self.phase_at(t).green
