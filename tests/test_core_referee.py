@@ -1,4 +1,6 @@
 import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
 
 from rlgl_doll.schedule import Schedule
 from rlgl_world.core.referee import Referee, Status, VerdictKind
@@ -99,3 +101,50 @@ def test_every_rule_exactly_at_its_threshold():
     done = np.array([Status.FINISHED, Status.ELIMINATED, Status.FINISHED], np.int8)
     assert REF.game_over(50.0, np.array([[0, tol], [0, 5.0], [0, 0]]), done)
     assert not REF.game_over(50.0, np.array([[0, above], [0, 0], [0, 0]]), done)
+
+
+def judge_by_numpy(t, ids, positions, velocities, status):
+    """Referee.judge's rules as whole-array numpy expressions (what it computed before its
+    kernel): the reference for the property test below."""
+    speeds = np.sqrt(np.einsum('ij,ij->i', velocities, velocities))
+    eliminated = np.zeros(len(status), bool)
+    if not REF.schedule.phase_at(t).green:
+        eliminated = (status == Status.PLAYING) & (speeds > REF.speed_tol)
+    status[eliminated] = Status.ELIMINATED
+    finished = (status == Status.PLAYING) & (positions[:, 1] >= REF.finish_y)
+    status[finished] = Status.FINISHED
+    return [
+        (int(ids[i]), VerdictKind.ELIMINATED, speeds[i]) for i in np.flatnonzero(eliminated)
+    ] + [(int(ids[i]), VerdictKind.FINISHED, speeds[i]) for i in np.flatnonzero(finished)]
+
+
+speed_near_tol = st.sampled_from([0.0, -0.0, 0.01, 0.00999, 0.0100001, 0.0071, np.nan])
+
+
+@given(
+    n=st.integers(1, 8),
+    t=st.sampled_from([3.0, 7.0, 7.5, 70.0]),
+    data=st.data(),
+)
+def test_judge_is_the_numpy_rules_bit_for_bit(n, t, data):
+    """Who is eliminated or finished, in which order, at which speed (to the bit), and the
+    statuses left, as the numpy expressions give them; speeds and lines on their thresholds,
+    NaN and -0.0 included."""
+
+    def column(elements):
+        return np.array(data.draw(st.lists(elements, min_size=n, max_size=n)), float)
+
+    velocity = st.one_of(speed_near_tol, st.floats(-2.0, 2.0))
+    velocities = np.stack([column(velocity), column(velocity)], axis=1)
+    y = st.one_of(st.sampled_from([25.0, np.nextafter(25.0, 0.0), np.nan]), st.floats(0, 30))
+    positions = np.stack([column(st.floats(-5, 5)), column(y)], axis=1)
+    status = np.array(
+        data.draw(st.lists(st.sampled_from(Status.ALL), min_size=n, max_size=n)), np.int8
+    )
+    ids = np.arange(1, n + 1)
+    expected_status = status.copy()
+    expected = judge_by_numpy(t, ids, positions, velocities, expected_status)
+    verdicts = REF.judge(int(round(t / 0.01)), t, ids, positions, velocities, status)
+    assert [(v.robot_id, v.kind) for v in verdicts] == [e[:2] for e in expected]
+    assert [np.float64(v.speed).tobytes() for v in verdicts] == [e[2].tobytes() for e in expected]
+    assert status.tobytes() == expected_status.tobytes()

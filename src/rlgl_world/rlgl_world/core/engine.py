@@ -60,6 +60,7 @@ class World:
         # compiled (or loaded from numba's cache) now, not within the first step's deadline
         step_live(self.positions, self.velocities, self.velocities, self.accel_limits,
                   self.status != Status.ELIMINATED, *self._zoh)  # fmt: skip
+        self.referee.judge(0, 0.0, self.ids, self.positions, self.velocities, self.status.copy())
 
     @property
     def n(self) -> int:

@@ -24,15 +24,17 @@ Rules (the paper leaves them open; these are ours):
   line; see ``rlgl_player.controller``).
 - End of game: at ``t >= duration`` (default 80 s, the paper's last snapshot), or earlier
   once no robot is PLAYING and every FINISHED robot is at rest (``|v| <= speed_tol``).
-Pure numpy, no ROS.
+Pure numpy and numba, no ROS.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
+from numba import njit
 
 from rlgl_doll.schedule import TIME_TOL, Schedule
 
@@ -82,39 +84,37 @@ class Referee:
         """Apply the rules at sample ``t``; updates ``status`` (N,) IN PLACE and returns the
         verdicts, eliminations first, each group in robot order.  Freezing is the world's
         job."""
-        speeds = np.sqrt(np.einsum('ij,ij->i', velocities, velocities))
-        verdicts: list[Verdict] = []
+        n = len(status)
+        speeds, kinds = np.empty(n), np.empty(n, np.int8)
         phase = self.schedule.phase_at(t)
-        playing = status == Status.PLAYING
-        if not phase.green:
-            moving = playing & (speeds > self.speed_tol)
-            for i in np.flatnonzero(moving):
-                status[i] = Status.ELIMINATED
-                verdicts.append(
-                    Verdict(
-                        int(ids[i]),
-                        VerdictKind.ELIMINATED,
-                        float(t),
-                        int(step),
-                        float(speeds[i]),
-                        f'moving at {speeds[i]:.4f} m/s > {self.speed_tol} m/s '
-                        f'during red light (phase {phase.k}, red since '
-                        f'{phase.start:g} s)',
-                    )
-                )
-        crossed = (status == Status.PLAYING) & (positions[:, 1] >= self.finish_y)
-        for i in np.flatnonzero(crossed):
-            status[i] = Status.FINISHED
-            verdicts.append(
-                Verdict(
-                    int(ids[i]),
-                    VerdictKind.FINISHED,
-                    float(t),
-                    int(step),
-                    float(speeds[i]),
-                    f'p_y = {positions[i, 1]:.4f} >= G_y = {self.finish_y:g}',
-                )
+        if not judged_in_place(
+            status, positions, velocities, not phase.green, self.speed_tol, self.finish_y,
+            speeds, kinds,
+        ):  # fmt: skip
+            return []
+        verdicts = [
+            Verdict(
+                int(ids[i]),
+                VerdictKind.ELIMINATED,
+                float(t),
+                int(step),
+                float(speeds[i]),
+                f'moving at {speeds[i]:.4f} m/s > {self.speed_tol} m/s during red light '
+                f'(phase {phase.k}, red since {phase.start:g} s)',
             )
+            for i in np.flatnonzero(kinds == _ELIMINATED)
+        ]
+        verdicts += [
+            Verdict(
+                int(ids[i]),
+                VerdictKind.FINISHED,
+                float(t),
+                int(step),
+                float(speeds[i]),
+                f'p_y = {positions[i, 1]:.4f} >= G_y = {self.finish_y:g}',
+            )
+            for i in np.flatnonzero(kinds == _FINISHED)
+        ]
         return verdicts
 
     def game_over(self, t: float, velocities, status) -> bool:
@@ -129,3 +129,31 @@ class Referee:
             return True
         v = velocities[fin]
         return bool(np.all(np.sqrt(np.einsum('ij,ij->i', v, v)) <= self.speed_tol))
+
+
+# plain ints for the kernel (numba reads module globals as constants); a verdict's kind is the
+# number of the status it gives
+_PLAYING, _ELIMINATED, _FINISHED = Status.PLAYING, Status.ELIMINATED, Status.FINISHED
+
+
+@njit(cache=True)
+def judged_in_place(status, positions, velocities, red, speed_tol, finish_y, speeds, kinds):
+    """The rules of Referee.judge for N robots, compiled (in numpy they were a dozen small array
+    operations a step): a robot PLAYING is eliminated if red and its speed |v| exceeds speed_tol,
+    else finished if p_y >= finish_y. Writes speeds (N,) and kinds (N,) (its VerdictKind, or 0
+    for none, the number of its Status), updates status; returns the number of verdicts."""
+    count = 0
+    for i in range(len(status)):
+        vx, vy = velocities[i, 0], velocities[i, 1]
+        speeds[i] = speed = math.sqrt(vx * vx + vy * vy)
+        kind = 0
+        if status[i] == _PLAYING:
+            if red and speed > speed_tol:
+                kind = _ELIMINATED
+            elif positions[i, 1] >= finish_y:
+                kind = _FINISHED
+        if kind:
+            status[i] = kind
+            count += 1
+        kinds[i] = kind
+    return count
