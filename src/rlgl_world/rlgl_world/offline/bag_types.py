@@ -20,6 +20,7 @@ at all, or no file, is a `BadBag` naming the path.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import struct
@@ -111,11 +112,18 @@ def typestore_from_definitions(
     """A typestore from recorded message definitions {msgtype: ros2msg text with its dependencies}.
 
     The text is what rosbag2 and rosbags store per topic: the type's .msg followed by each
-    dependency after a '====...\\nMSG: pkg/Name' separator.
+    dependency after a '====...\\nMSG: pkg/Name' separator. The same definitions give the same
+    typestore, made once (typestore_from_bag parses a bag's 9 types 10 times, about 0.1 s, and
+    the bags of a game all hold the same ones): read from it, register nothing more into it.
     """
+    return _typestore(tuple(definitions.items()), base)
+
+
+@functools.lru_cache(maxsize=16)
+def _typestore(definitions: tuple[tuple[str, str], ...], base: Stores) -> Typestore:
     store = get_typestore(base)
     types: dict = {}
-    for msgtype, text in definitions.items():
+    for msgtype, text in definitions:
         if text.startswith('=' * 80 + '\nIDL: '):
             raise ValueError(f'{msgtype}: IDL message definitions are not supported here')
         types.update(get_types_from_msg(text, msgtype))
