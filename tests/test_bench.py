@@ -24,7 +24,7 @@ def test_bench_writes_every_run_with_its_measurements(tmp_path):
             '--scaling-duration',
             '0.5',
             '--repeats',
-            '2',
+            '1',
             '--out',
             str(out),
         ],
@@ -37,16 +37,10 @@ def test_bench_writes_every_run_with_its_measurements(tmp_path):
     assert results['paper_game'].keys() == {'robots', 'processes', 'sim_s', 'wall_s', 'rtf'}
     assert results['paper_game']['sim_s'] == 1.0 and results['paper_game']['rtf'] > 0
     assert results['floor']['robots'] == 2 and results['floor']['rtf'] > 0
-    assert results['repeats'] == 2 and len(results['floor']['rtf_runs']) == 2
-    # the game's rate over the floor's of the same round (the floor runs right after the game)
-    game_runs = next(
-        r['rtf_runs']
-        for r in results['scaling']
-        if (r['robots'], r['mode'], r['processes']) == (2, 'graph', 1)
+    assert results['repeats'] == 1 and len(results['floor']['rtf_runs']) == 1
+    assert results['floor']['paper_to_floor'] == (
+        results['paper_game']['rtf'] / results['floor']['rtf']
     )
-    ratios = [g / f for g, f in zip(game_runs, results['floor']['rtf_runs'], strict=True)]
-    assert results['floor']['paper_to_floor_runs'] == ratios
-    assert results['floor']['paper_to_floor'] == min(ratios)  # the lower median of two
     assert results['engine'].keys() == {'robots', 'rtf', 'act_us_p50', 'act_us_p95'}
     assert 0 < results['engine']['act_us_p50'] <= results['engine']['act_us_p95']
     runs = {(r['robots'], r['mode'], r['processes']): r for r in results['scaling']}
@@ -56,11 +50,49 @@ def test_bench_writes_every_run_with_its_measurements(tmp_path):
     for (robots, mode, _), r in runs.items():
         assert r['sim_s'] == (1.0 if robots == 2 else 0.5)
         assert r['rtf'] > 0 and r['act_us_p50'] > 0 and r['peak_rss_mb'] > 0
-        assert len(r['rtf_runs']) == 2 and r['rtf'] == min(r['rtf_runs'])  # the lower median
         # a robot-step of 2 or 3 robots: the state's share and a command, tens to hundreds of bytes
         assert (r['bag_bytes_per_robot_step'] is None) == (mode == 'engine')
         assert mode == 'engine' or 50 < r['bag_bytes_per_robot_step'] < 5000
     assert '| robots | mode |' in result.stdout
+
+
+def test_bench_rounds_pair_each_game_with_the_floor_run_after_it(tmp_path, monkeypatch):
+    """Every configuration once a round, the floor right after the paper game; each reported by
+    its lower-median run, the game's rate over the floor's kept round by round. The runs are
+    made up here (their rate says which call made them), so the test sees the order."""
+    from rlgl_world.cli import bench
+    from rlgl_world.core.scenario_file import load_scenario
+
+    calls = []
+
+    def fake_measure(mode, scenario, processes=1):
+        calls.append((mode, scenario.n_robots, processes))
+        rtf = {'graph': 5.0, 'floor': 10.0, 'engine': 2.0}[mode] + len(calls) % 4
+        return {
+            **dict(robots=scenario.n_robots, processes=processes, mode=mode, rtf=rtf),
+            **dict(sim_s=1.0, wall_s=1.0 / rtf, act_us_p50=1.0, act_us_p95=2.0),
+            **dict(peak_rss_mb=1.0, bag_bytes_per_robot_step=None),
+        }
+
+    monkeypatch.setattr(bench, 'measure_apart', fake_measure)
+    out = tmp_path / 'results.json'
+    paper = load_scenario(robots=2, duration=1.0)
+    assert bench.speed(paper, [2, 3], 0.5, 4, out) == 0
+    one_round = [
+        ('graph', 2, 1), ('floor', 2, 1), ('graph', 2, 2), ('engine', 2, 1),
+        ('graph', 3, 1), ('graph', 3, 2), ('engine', 3, 1),
+    ]  # fmt: skip
+    assert calls == one_round * 4
+    results = json.loads(out.read_text())
+    game_runs = [5.0 + (1 + 7 * r) % 4 for r in range(4)]  # calls 1, 8, 15, 22
+    floor_runs = [10.0 + (2 + 7 * r) % 4 for r in range(4)]  # calls 2, 9, 16, 23
+    assert results['floor']['rtf_runs'] == floor_runs
+    ratios = [g / f for g, f in zip(game_runs, floor_runs, strict=True)]
+    assert results['floor']['paper_to_floor_runs'] == ratios
+    assert results['floor']['paper_to_floor'] == sorted(ratios)[1]  # the lower median of 4
+    assert results['paper_game']['rtf'] == sorted(game_runs)[1]
+    by_config = {(r['robots'], r['mode'], r['processes']): r for r in results['scaling']}
+    assert by_config[(2, 'graph', 1)]['rtf_runs'] == game_runs
 
 
 def test_bench_refuses_a_bad_repeat_count(tmp_path):
