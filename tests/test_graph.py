@@ -28,6 +28,7 @@ from game_checks import (
 from rlgl_doll.schedule import Schedule
 from rlgl_world.core.referee import Status, VerdictKind
 from rlgl_world.core.scenario_file import load_scenario
+from rlgl_world.core.summary import format_summary, summarize
 from rlgl_world.offline import recording
 
 LAUNCHED = []
@@ -430,19 +431,20 @@ def test_markers_show_walls_finish_line_by_light_and_robots_by_status(short_bag,
 
 
 def game_lines(stdout):
-    """The summary lines that describe the game itself (no wall-clock times, not where it is
-    recorded)."""
+    """The summary lines that describe the game itself (no wall-clock times, not where or how it
+    was played)."""
     return [
-        line for line in stdout.splitlines() if not line.startswith(('wall time', 'bag:', 'game:'))
+        line
+        for line in stdout.splitlines()
+        if not line.startswith(('wall time', 'bag:', 'game:', 'game over at'))
     ]
 
 
-def test_a_second_game_on_the_same_domain_is_refused(tmp_path):
+def test_a_second_game_on_the_same_domain_is_refused(tmp_path, reference):
     """While one game plays, a second one on the same ROS domain and host is refused before it
-    creates anything, and the first game ends exactly as it does alone."""
-    args = ('--scenario', str(SHORT_GAME), '--realtime', '4')
-    alone = play(tmp_path / 'alone', *args)
-    first = launch(tmp_path / 'first', *args)
+    creates anything, and the first game ends exactly as it does alone (as the in-process game,
+    whose summary is the same line for line: test_analysis)."""
+    first = launch(tmp_path / 'first', '--scenario', str(SHORT_GAME), '--realtime', '4')
     deadline = time.monotonic() + 60
     while not any((tmp_path / 'first').glob('*.mcap')):  # the first game has started
         assert time.monotonic() < deadline and first.poll() is None
@@ -470,7 +472,8 @@ def test_a_second_game_on_the_same_domain_is_refused(tmp_path):
     domain = os.environ.get('ROS_DOMAIN_ID', '0')
     assert f'another game is running on ROS_DOMAIN_ID={domain}' in second.stderr
     assert not (tmp_path / 'second').exists()
-    assert game_lines(stdout) == game_lines(alone)
+    alone = format_summary(summarize(reference.game))
+    assert game_lines(stdout) == game_lines(alone) and len(game_lines(alone)) > 12
 
 
 def test_worker_processes_end_when_the_launcher_is_killed(tmp_path):
