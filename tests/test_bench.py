@@ -4,7 +4,6 @@
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 
 def test_bench_writes_every_run_with_its_measurements(tmp_path):
@@ -176,18 +175,30 @@ def test_soak_refuses_a_negative_game_count(tmp_path):
     assert result.returncode == 2 and '--graph-games' in result.stderr
 
 
+PEAK_OF_ONE_CHILD = """
+import subprocess, sys
+from pathlib import Path
+from rlgl_world.cli.bench import PeakMemory, _vm_hwm_kb
+
+ballast = b'x' * (300 << 20)  # this process large, as a launcher is
+own = _vm_hwm_kb(Path('/proc/self/status'))
+memory = PeakMemory(period=0.1)
+child = subprocess.Popen(
+    [sys.executable, '-c', "import time; b = b'y' * (200 << 20); time.sleep(1.0)"]
+)
+child.wait(timeout=60)
+print(own, memory.stop_kb())
+"""
+
+
 def test_peak_memory_counts_each_child_by_its_own_high_water_mark():
     """A child that touches 200 MB and ends adds about 200 MB, not the size of its parent (which
-    getrusage's RUSAGE_CHILDREN would report for a child forked from a large process)."""
-    from rlgl_world.cli.bench import PeakMemory, _vm_hwm_kb
-
-    ballast = b'x' * (300 << 20)  # this process large, as a launcher is
-    own = _vm_hwm_kb(Path('/proc/self/status'))
-    memory = PeakMemory(period=0.1)
-    child = subprocess.Popen(
-        [sys.executable, '-c', "import time; b = b'y' * (200 << 20); time.sleep(1.0)"]
+    getrusage's RUSAGE_CHILDREN would report for a child forked from a large process). In a
+    process of its own, whose one child is that one: PeakMemory counts every child, and this
+    test process has others (the underlay tests' set-ups, in the background)."""
+    result = subprocess.run(
+        [sys.executable, '-c', PEAK_OF_ONE_CHILD], capture_output=True, text=True, timeout=120
     )
-    child.wait(timeout=60)
-    total = memory.stop_kb()
-    del ballast
+    assert result.returncode == 0, result.stderr
+    own, total = map(int, result.stdout.split())
     assert 200 << 10 <= total - own <= 260 << 10, (own, total)
