@@ -27,6 +27,8 @@ from rlgl_player.params import PlayerParams
 # /world/state in and Command out as CDR bytes (rlgl_doll.cdr: the graph's main cost otherwise).
 STATE_CODEC = Codec(WorldState)
 COMMAND_CODEC = Codec(Command)
+# Light's constants as plain ints: the generated class serves each through a metaclass property.
+GREEN, RED = Light.GREEN, Light.RED
 
 # A robot's own values have no default; their types, for the parameters that must be given.
 REQUIRED = {
@@ -227,7 +229,7 @@ class PlayerNode(Node):
             self._pending = None
             return
         phase = self.controller.schedule.phase_at(state.time)
-        light = self._lights.get((phase.k, Light.GREEN if phase.green else Light.RED))
+        light = self._lights.get((phase.k, GREEN if phase.green else RED))
         if light is None:
             return  # the doll has not announced this light yet: wait for it
         self._pending = None

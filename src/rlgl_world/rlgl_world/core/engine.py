@@ -107,11 +107,13 @@ class World:
         )
         self.step_index += 1
         self.t = self.step_index * self.dt
-        verdicts += self.referee.judge(
+        judged = self.referee.judge(
             self.step_index, self.t, self.ids, self.positions, self.velocities, self.status
         )
-        self.velocities[self.status == Status.ELIMINATED] = 0.0
-        return verdicts
+        for v in judged:  # step_live has already stopped the robots eliminated before
+            if v.kind == VerdictKind.ELIMINATED:
+                self.velocities[self._index[v.robot_id]] = 0.0
+        return verdicts + judged
 
     def game_over(self) -> bool:
         return self.referee.game_over(self.t, self.velocities, self.status)
