@@ -122,7 +122,7 @@ class Referee:
         robot is at rest."""
         if t >= self.duration - TIME_TOL:
             return True
-        if np.any(status == Status.PLAYING):
+        if (status == Status.PLAYING).any():  # the method: np.any costs 2 us more
             return False
         fin = (status == Status.FINISHED) | (status == Status.FAULT)
         if not fin.any():
