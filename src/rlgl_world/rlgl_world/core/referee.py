@@ -140,8 +140,8 @@ _PLAYING, _ELIMINATED, _FINISHED = Status.PLAYING, Status.ELIMINATED, Status.FIN
 def judged_in_place(status, positions, velocities, red, speed_tol, finish_y, speeds, kinds):
     """The rules of Referee.judge for N robots, compiled (in numpy they were a dozen small array
     operations a step): a robot PLAYING is eliminated if red and its speed |v| exceeds speed_tol,
-    else finished if p_y >= finish_y. Writes speeds (N,) and kinds (N,) (its VerdictKind, or 0
-    for none, the number of its Status), updates status; returns the number of verdicts."""
+    else finished if p_y >= finish_y. Writes speeds (N,) and kinds (N,), the VerdictKind each
+    robot gets (0: none), updates status; returns the number of verdicts."""
     count = 0
     for i in range(len(status)):
         vx, vy = velocities[i, 0], velocities[i, 1]
