@@ -1,9 +1,13 @@
 """./rlgl bench still runs end to end and writes its results (a tiny game; no timing is "
 "asserted)."""
 
+import contextlib
 import json
+import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 
 def test_bench_writes_every_run_with_its_measurements(tmp_path):
@@ -92,6 +96,61 @@ def test_bench_rounds_pair_each_game_with_the_floor_run_after_it(tmp_path, monke
     assert results['paper_game']['rtf'] == sorted(game_runs)[1]
     by_config = {(r['robots'], r['mode'], r['processes']): r for r in results['scaling']}
     assert by_config[(2, 'graph', 1)]['rtf_runs'] == game_runs
+
+
+def descendants(pid: int) -> set[int]:
+    """Every living process below pid (its children's children too), from /proc."""
+    found, todo = set(), [pid]
+    while todo:
+        for task in Path(f'/proc/{todo.pop()}/task').glob('*'):
+            with contextlib.suppress(OSError):
+                children = {int(c) for c in (task / 'children').read_text().split()}
+                todo += children - found
+                found |= children
+    return found
+
+
+def command_line(pid: int) -> bytes:
+    try:
+        return Path(f'/proc/{pid}/cmdline').read_bytes()
+    except OSError:
+        return b''
+
+
+def alive(pid: int) -> bool:
+    try:
+        return Path(f'/proc/{pid}/stat').read_text().split()[2] != 'Z'  # a zombie has ended
+    except OSError:
+        return False
+
+
+def test_a_sigterm_to_the_bench_alone_ends_the_game_it_measures(tmp_path):
+    """SIGTERM to the bench's own process only (a job scheduler's stop, not Ctrl-C, which
+    reaches the whole process group): the run under way, in its own process, ends too, with its
+    bag writer, and no results file is written from a bench cut short."""
+    out = tmp_path / 'results.json'
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'rlgl_world.cli', 'bench', '--robots', '4', '--duration', '600']
+        + ['--scaling', '4', '--repeats', '1', '--out', str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while not any(
+        b'rlgl_world.offline.bag_file' in command_line(pid) for pid in descendants(process.pid)
+    ):
+        assert process.poll() is None, process.stderr.read()
+        assert time.monotonic() < deadline, 'the graph game did not start'
+        time.sleep(0.2)
+    below = descendants(process.pid)
+    process.send_signal(signal.SIGTERM)
+    process.wait(timeout=30)
+    deadline = time.monotonic() + 60
+    while left := {pid for pid in below if alive(pid)}:
+        assert time.monotonic() < deadline, f'still running after the bench ended: {left}'
+        time.sleep(0.2)
+    assert not out.exists()
 
 
 def test_bench_refuses_a_bad_repeat_count(tmp_path):

@@ -43,7 +43,7 @@ from pathlib import Path
 
 from rlgl_world.core.engine import run_game
 from rlgl_world.core.scenario_file import load_scenario
-from rlgl_world.ros.launcher import play_game
+from rlgl_world.ros.launcher import end_with_parent, play_game
 
 #: What may grow from the end of the warm-up game to the end of the soak, per kind of game.
 #: Memory: the allocator keeps freed pages and caches grow to their working size, so some
@@ -291,7 +291,8 @@ def measure(mode: str, scenario, processes: int = 1) -> dict:
 
 
 def measure_apart(mode: str, scenario, processes: int = 1) -> dict:
-    """measure() in a fresh process of its own."""
+    """measure() in a fresh process of its own, which ends with this one: a SIGTERM to the
+    bench alone must not leave a game playing on (its workers and bag writer end with it)."""
     import concurrent.futures
     import multiprocessing
 
@@ -301,7 +302,7 @@ def measure_apart(mode: str, scenario, processes: int = 1) -> dict:
         flush=True,
     )
     with concurrent.futures.ProcessPoolExecutor(
-        1, mp_context=multiprocessing.get_context('spawn')
+        1, mp_context=multiprocessing.get_context('spawn'), initializer=end_with_parent
     ) as pool:
         return pool.submit(measure, mode, scenario, processes).result()
 
