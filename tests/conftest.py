@@ -43,16 +43,29 @@ def ros():
     session.close()
 
 
+#: pytest-xdist's name for this process ('gw0', 'gw1', ...), None when pytest runs alone.
+XDIST_WORKER = os.environ.get('PYTEST_XDIST_WORKER')
+if XDIST_WORKER is not None:
+    # A ROS domain per worker, so that the games of two workers cannot hear each other; set
+    # before anything here starts DDS. ./rlgl test and .ci/run pick the suite's from 1..100.
+    suite_domain = int(os.environ.get('ROS_DOMAIN_ID', '1'))
+    os.environ['ROS_DOMAIN_ID'] = str((suite_domain - 1 + int(XDIST_WORKER[2:])) % 100 + 1)
+
+
 def pytest_collection_modifyitems(items):
-    # Last: they wait on subprocesses started with the session (underlay_flows), which run while
-    # the rest of the suite does.
-    items.sort(key=lambda item: item.get_closest_marker('underlay') is not None)
+    # The `underlay` tests wait on subprocesses (underlay_flows) that run while the rest of the
+    # suite does. Alone, pytest starts them with the session and runs those tests last. Under
+    # xdist (--dist loadfile, in collection order) their file goes first, to the first worker,
+    # whose first test starts them: the other workers go on meanwhile.
+    underlay_first = XDIST_WORKER is not None
+    items.sort(key=lambda item: (item.get_closest_marker('underlay') is None) == underlay_first)
 
 
-@pytest.fixture(scope='session', autouse=True)
+@pytest.fixture(scope='session', autouse=XDIST_WORKER is None)
 def underlay_flows(request, tmp_path_factory):
     """The subprocesses of the selected `underlay` tests (tests/test_ros_underlay.py), started
-    before the first test of the session and killed at its end; None when none is selected."""
+    on first use (alone: before the first test of the session) and killed at the session's end;
+    None when none is selected."""
     selected = [item for item in request.session.items if item.get_closest_marker('underlay')]
     if not selected:
         yield None

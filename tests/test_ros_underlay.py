@@ -4,9 +4,10 @@ same pinned wheels, and a fresh clone is set up on it and plays a game, once thr
 
 Marked `underlay`: it installs the ROS wheels and the project's requirements into new prefixes
 and builds twice, about 6 minutes of subprocesses that mostly wait on pip and colcon. So when any
-of its tests is selected, the build and each selected test's flow of subprocesses start as the
-session starts (Flows, from tests/conftest.py), in threads beside the rest of the suite, their
-games on ROS domains of their own; the tests, run last, check what their flow did.
+of its tests is selected, the build and each selected test's flow of subprocesses start early
+(Flows, from tests/conftest.py: with the session when pytest runs alone, as the first test of
+the first xdist worker otherwise), in threads beside the rest of the suite, their games on ROS
+domains of their own; the tests check what their flow did.
 `-m 'not underlay'` leaves all of it out.
 
 The stand-in is laid out like /opt/ros/jazzy: lib/python3.X/site-packages, lib/, share/
