@@ -1,13 +1,13 @@
 """./rlgl bench still runs end to end and writes its results (a tiny game; no timing is "
 "asserted)."""
 
-import contextlib
 import json
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
+
+from process_tree import alive, command_line, descendants
 
 
 def test_bench_writes_every_run_with_its_measurements(tmp_path):
@@ -96,32 +96,6 @@ def test_bench_rounds_pair_each_game_with_the_floor_run_after_it(tmp_path, monke
     assert results['paper_game']['rtf'] == sorted(game_runs)[1]
     by_config = {(r['robots'], r['mode'], r['processes']): r for r in results['scaling']}
     assert by_config[(2, 'graph', 1)]['rtf_runs'] == game_runs
-
-
-def descendants(pid: int) -> set[int]:
-    """Every living process below pid (its children's children too), from /proc."""
-    found, todo = set(), [pid]
-    while todo:
-        for task in Path(f'/proc/{todo.pop()}/task').glob('*'):
-            with contextlib.suppress(OSError):
-                children = {int(c) for c in (task / 'children').read_text().split()}
-                todo += children - found
-                found |= children
-    return found
-
-
-def command_line(pid: int) -> bytes:
-    try:
-        return Path(f'/proc/{pid}/cmdline').read_bytes()
-    except OSError:
-        return b''
-
-
-def alive(pid: int) -> bool:
-    try:
-        return Path(f'/proc/{pid}/stat').read_text().split()[2] != 'Z'  # a zombie has ended
-    except OSError:
-        return False
 
 
 def test_a_sigterm_to_the_bench_alone_ends_the_game_it_measures(tmp_path):

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from process_tree import alive
 from rclpy.serialization import serialize_message
 from ros_support import RosSession, reliable
 from rosbags.rosbag2 import Reader
@@ -504,7 +505,7 @@ def test_a_killed_game_process_leaves_a_finished_bag(tmp_path):
     os.kill(process.pid, signal.SIGKILL)
     process.wait(timeout=10)
     deadline = time.monotonic() + 30
-    while writer_pid_alive(writer_pid):
+    while alive(writer_pid):
         assert time.monotonic() < deadline, 'the writer process did not end'
         time.sleep(0.05)
     with Reader(bag) as reader:
@@ -512,14 +513,6 @@ def test_a_killed_game_process_leaves_a_finished_bag(tmp_path):
         steps = [store.deserialize_cdr(d, c.msgtype).step for c, _, d in reader.messages()]
     # 21-25 were recorded after the last flush: handed over only if a flush or batch came since
     assert steps in [list(range(1, last + 1)) for last in range(20, 26)], steps
-
-
-def writer_pid_alive(pid):
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    return Path(f'/proc/{pid}/stat').read_text().split()[2] != 'Z'  # a zombie has ended
 
 
 def test_flush_is_what_makes_a_killed_bag_readable(ros, tmp_path):
