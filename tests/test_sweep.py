@@ -2,8 +2,14 @@
 one record per game, one table (or JSON object) per family with the keys the issue names."""
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 
 import pytest
+from process_tree import alive, descendants
 
 from rlgl_world.cli.sweep import main
 from rlgl_world.core import sweep
@@ -146,3 +152,48 @@ def test_an_existing_out_file_is_never_overwritten(tmp_path, capsys):
     out.write_text('kept\n')
     assert main(['--seeds', '1', '--out', str(out), '--no-progress']) == 2
     assert 'exists already' in capsys.readouterr().err and out.read_text() == 'kept\n'
+
+
+@pytest.mark.parametrize(
+    'signum, whole_group, returncode',
+    [(signal.SIGTERM, False, 143), (signal.SIGINT, True, 130)],
+    ids=['SIGTERM to the sweep', 'Ctrl-C'],
+)
+def test_a_stopped_sweep_keeps_its_records_and_leaves_no_worker(
+    short_scenario, tmp_path, signum, whole_group, returncode
+):
+    """A sweep stopped half-way (SIGTERM to its own process, or Ctrl-C, which reaches the whole
+    process group): it says how far it got, every record written so far is whole, no traceback
+    is printed and no worker plays on."""
+    out = tmp_path / 'games.jsonl'
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'rlgl_world.cli', 'sweep', '--seeds', '200', '--robots', '3']
+        + ['--scenario', short_scenario, '--processes', '2', '--no-progress', '--out', str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # a process group of its own, as a shell's job
+    )
+    deadline = time.monotonic() + 120
+    while not (out.exists() and out.read_text().count('\n') >= 2):
+        assert process.poll() is None, process.stderr.read()
+        assert time.monotonic() < deadline, 'no game ended'
+        time.sleep(0.1)
+    workers = descendants(process.pid)
+    assert len(workers) == 2
+    if whole_group:
+        os.killpg(process.pid, signum)
+    else:
+        process.send_signal(signum)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == returncode, stderr
+    lines = out.read_text().splitlines()
+    assert (
+        f'interrupted by {signal.Signals(signum).name} after {len(lines)} of 400 games' in stderr
+    )
+    assert 'Traceback' not in stderr, stderr
+    assert all(json.loads(line)['barrier'] in ('paper', 'braking') for line in lines)
+    deadline = time.monotonic() + 30
+    while left := {pid for pid in workers if alive(pid)}:
+        assert time.monotonic() < deadline, f'workers still running: {left}'
+        time.sleep(0.1)

@@ -5,6 +5,7 @@ import argparse
 import json
 import multiprocessing
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -14,9 +15,26 @@ from rlgl_player.params import BARRIERS
 from rlgl_world.core import sweep
 from rlgl_world.core.scenario_file import load_scenario
 
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
 
 def _play(task):
     return sweep.play(*task)
+
+
+class Interrupted(Exception):
+    """Ctrl-C or SIGTERM reached the sweep: it stops, keeping the records written so far."""
+
+
+def _interrupt(signum, _frame):
+    raise Interrupted(signal.Signals(signum).name)
+
+
+def _worker_signals():
+    """A worker's: Ctrl-C reaches the whole process group, and the sweep's own process ends the
+    pool (with SIGTERM, which ends a worker at once and without a traceback)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def main(argv=None) -> int:
@@ -62,18 +80,27 @@ def main(argv=None) -> int:
     records = []
     out = open(args.out, 'w', encoding='utf-8') if args.out else None  # noqa: SIM115
     bar = tqdm(total=len(tasks), unit='game', desc='sweep', disable=args.no_progress)
+    handlers = {signum: signal.signal(signum, _interrupt) for signum in STOP_SIGNALS}
     try:
-        with multiprocessing.get_context('fork').Pool(min(args.processes, len(tasks))) as pool:
+        with multiprocessing.get_context('fork').Pool(
+            min(args.processes, len(tasks)), initializer=_worker_signals
+        ) as pool:
             for record in pool.imap_unordered(_play, tasks):
                 records.append(record)
                 if out is not None:
                     out.write(json.dumps(record, allow_nan=False) + '\n')
                     out.flush()
                 bar.update(1)
-    except KeyboardInterrupt:
-        print('rlgl sweep: interrupted', file=sys.stderr)
-        return 130
+    except Interrupted as stop:
+        kept = f'; their records are in {args.out}' if out is not None else ''
+        print(
+            f'rlgl sweep: interrupted by {stop} after {len(records)} of {len(tasks)} games{kept}',
+            file=sys.stderr,
+        )
+        return 128 + signal.Signals[str(stop)].value
     finally:
+        for signum, handler in handlers.items():
+            signal.signal(signum, handler)
         bar.close()
         if out is not None:
             out.close()
