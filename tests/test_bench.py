@@ -2,6 +2,7 @@
 "asserted)."""
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -101,14 +102,17 @@ def test_bench_rounds_pair_each_game_with_the_floor_run_after_it(tmp_path, monke
 def test_a_sigterm_to_the_bench_alone_ends_the_game_it_measures(tmp_path):
     """SIGTERM to the bench's own process only (a job scheduler's stop, not Ctrl-C, which
     reaches the whole process group): the run under way, in its own process, ends too, with its
-    bag writer, and no results file is written from a bench cut short."""
-    out = tmp_path / 'results.json'
+    bag writer and its temporary folder, and no results file is written from a bench cut
+    short."""
+    out, temporary = tmp_path / 'results.json', tmp_path / 'tmp'
+    temporary.mkdir()
     process = subprocess.Popen(
         [sys.executable, '-m', 'rlgl_world.cli', 'bench', '--robots', '4', '--duration', '600']
         + ['--scaling', '4', '--repeats', '1', '--out', str(out)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
+        env={**os.environ, 'TMPDIR': str(temporary)},
     )
     deadline = time.monotonic() + 120
     while not any(
@@ -125,6 +129,7 @@ def test_a_sigterm_to_the_bench_alone_ends_the_game_it_measures(tmp_path):
         assert time.monotonic() < deadline, f'still running after the bench ended: {left}'
         time.sleep(0.2)
     assert not out.exists()
+    assert not list(temporary.glob('rlgl-bench-*')), 'the run left its temporary folder'
 
 
 def test_bench_refuses_a_bad_repeat_count(tmp_path):

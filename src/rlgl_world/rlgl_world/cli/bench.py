@@ -43,7 +43,7 @@ from pathlib import Path
 
 from rlgl_world.core.engine import run_game
 from rlgl_world.core.scenario_file import load_scenario
-from rlgl_world.ros.launcher import end_with_parent, play_game
+from rlgl_world.ros.launcher import StopSignals, end_with_parent, play_game
 
 #: What may grow from the end of the warm-up game to the end of the soak, per kind of game.
 #: Memory: the allocator keeps freed pages and caches grow to their working size, so some
@@ -256,22 +256,24 @@ def measure(mode: str, scenario, processes: int = 1) -> dict:
         from rlgl_world.ros.floor import floor_steps_per_second
 
         return {**result, 'rtf': floor_steps_per_second(scenario.n_robots) * scenario.dt}
-    with tempfile.TemporaryDirectory(prefix='rlgl-bench-') as tmp:
-        if mode == 'engine':
-            from rlgl_player.controller import compile_step
+    if mode == 'engine':
+        from rlgl_player.controller import compile_step
 
-            # the process's one-off load of the compiled kernels, outside the game's wall time
-            # as in the graph (whose players load them before the first step)
-            compile_step(scenario.barrier)
-            memory = PeakMemory()
-            game = run_game(scenario)
-            wall, bag_bytes, peak_kb = game.wall_time, None, memory.stop_kb()
-        else:
-            from rlgl_world.offline import recording
+        # the process's one-off load of the compiled kernels, outside the game's wall time
+        # as in the graph (whose players load them before the first step)
+        compile_step(scenario.barrier)
+        memory = PeakMemory()
+        game = run_game(scenario)
+        wall, bag_bytes, peak_kb = game.wall_time, None, memory.stop_kb()
+    else:
+        from rlgl_world.offline import recording
 
+        # Ctrl-C or SIGTERM stops the game between spins, and the folder goes with it
+        with tempfile.TemporaryDirectory(prefix='rlgl-bench-') as tmp, StopSignals.installed():
             out = Path(tmp) / 'bag'
             memory = PeakMemory()
             wall = play_game(scenario, out, processes=processes).wall
+            StopSignals.check()  # a game cut short is no measurement: StopRequested
             peak_kb = memory.stop_kb()  # the game's, before the bag is read back
             game = recording.load(out)
             robot_steps = scenario.n_robots * game.n_states
@@ -290,9 +292,25 @@ def measure(mode: str, scenario, processes: int = 1) -> dict:
     }
 
 
+def _end_with_the_bench() -> None:
+    """A measured run's process ends with the bench's (the kernel sends it SIGTERM)."""
+    if not end_with_parent():
+        os._exit(1)  # the bench was gone already
+
+
+def _measure_in_child(mode: str, scenario, processes: int, bench_pid: int) -> dict:
+    """measure() in the bench's child, which ends once the bench is gone, however its run
+    ended: a pool's child would otherwise wait on for a next run that never comes."""
+    try:
+        return measure(mode, scenario, processes)
+    finally:
+        if os.getppid() != bench_pid:
+            os._exit(1)
+
+
 def measure_apart(mode: str, scenario, processes: int = 1) -> dict:
     """measure() in a fresh process of its own, which ends with this one: a SIGTERM to the
-    bench alone must not leave a game playing on (its workers and bag writer end with it)."""
+    bench alone must not leave a game playing on."""
     import concurrent.futures
     import multiprocessing
 
@@ -302,9 +320,9 @@ def measure_apart(mode: str, scenario, processes: int = 1) -> dict:
         flush=True,
     )
     with concurrent.futures.ProcessPoolExecutor(
-        1, mp_context=multiprocessing.get_context('spawn'), initializer=end_with_parent
+        1, mp_context=multiprocessing.get_context('spawn'), initializer=_end_with_the_bench
     ) as pool:
-        return pool.submit(measure, mode, scenario, processes).result()
+        return pool.submit(_measure_in_child, mode, scenario, processes, os.getpid()).result()
 
 
 def median_run(runs: list[dict]) -> dict:

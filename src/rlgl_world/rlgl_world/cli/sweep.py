@@ -14,20 +14,14 @@ from tqdm import tqdm
 from rlgl_player.params import BARRIERS
 from rlgl_world.core import sweep
 from rlgl_world.core.scenario_file import load_scenario
+from rlgl_world.ros.launcher import StopRequested, StopSignals
 
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: How often the sweep looks for a Ctrl-C or SIGTERM while it waits for the next game, s.
+STOP_POLL_S = 0.2
 
 
 def _play(task):
     return sweep.play(*task)
-
-
-class Interrupted(Exception):
-    """Ctrl-C or SIGTERM reached the sweep: it stops, keeping the records written so far."""
-
-
-def _interrupt(signum, _frame):
-    raise Interrupted(signal.Signals(signum).name)
 
 
 def _worker_signals():
@@ -80,27 +74,34 @@ def main(argv=None) -> int:
     records = []
     out = open(args.out, 'w', encoding='utf-8') if args.out else None  # noqa: SIM115
     bar = tqdm(total=len(tasks), unit='game', desc='sweep', disable=args.no_progress)
-    handlers = {signum: signal.signal(signum, _interrupt) for signum in STOP_SIGNALS}
     try:
-        with multiprocessing.get_context('fork').Pool(
-            min(args.processes, len(tasks)), initializer=_worker_signals
-        ) as pool:
-            for record in pool.imap_unordered(_play, tasks):
-                records.append(record)
+        # a worker forks with the recording handler, harmless, until its initializer runs
+        with (
+            StopSignals.installed(),
+            multiprocessing.get_context('fork').Pool(
+                min(args.processes, len(tasks)), initializer=_worker_signals
+            ) as pool,
+        ):
+            games = pool.imap_unordered(_play, tasks)
+            while len(records) < len(tasks):
+                StopSignals.check()
+                try:
+                    record = games.next(timeout=STOP_POLL_S)
+                except multiprocessing.TimeoutError:
+                    continue
                 if out is not None:
                     out.write(json.dumps(record, allow_nan=False) + '\n')
                     out.flush()
+                records.append(record)
                 bar.update(1)
-    except Interrupted as stop:
+    except StopRequested as stop:
         kept = f'; their records are in {args.out}' if out is not None else ''
         print(
             f'rlgl sweep: interrupted by {stop} after {len(records)} of {len(tasks)} games{kept}',
             file=sys.stderr,
         )
-        return 128 + signal.Signals[str(stop)].value
+        return 128 + stop.signum
     finally:
-        for signum, handler in handlers.items():
-            signal.signal(signum, handler)
         bar.close()
         if out is not None:
             out.close()

@@ -98,7 +98,12 @@ def player_sections(scenario: Scenario, game_id: int, robot_ids=None) -> dict:
 
 
 class StopRequested(Exception):
-    """Ctrl-C or SIGTERM arrived: the game ends early, its bag closed."""
+    """Ctrl-C or SIGTERM arrived: the game ends early, its bag closed. Its message is the
+    signal's name."""
+
+    @property
+    def signum(self) -> int:
+        return signal.Signals[self.args[0]].value
 
 
 class StopSignals:
@@ -115,6 +120,20 @@ class StopSignals:
     def install(cls) -> None:
         for signum in (signal.SIGINT, signal.SIGTERM):
             signal.signal(signum, cls._record)
+
+    @classmethod
+    @contextlib.contextmanager
+    def installed(cls):
+        """install() for the block; after it, the handlers of before and nothing received."""
+        before = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
+        cls.received = None
+        try:
+            cls.install()
+            yield
+        finally:
+            for signum, handler in before.items():
+                signal.signal(signum, handler)
+            cls.received = None
 
     @classmethod
     def _record(cls, signum, _frame) -> None:
