@@ -46,10 +46,15 @@ def ros():
 #: pytest-xdist's name for this process ('gw0', 'gw1', ...), None when pytest runs alone.
 XDIST_WORKER = os.environ.get('PYTEST_XDIST_WORKER')
 if XDIST_WORKER is not None:
-    # A ROS domain per worker, so that the games of two workers cannot hear each other; set
-    # before anything here starts DDS. ./rlgl test and .ci/run pick the suite's from 1..100.
-    suite_domain = int(os.environ.get('ROS_DOMAIN_ID', '1'))
-    os.environ['ROS_DOMAIN_ID'] = str((suite_domain - 1 + int(XDIST_WORKER[2:])) % 100 + 1)
+    # A ROS domain per worker, reserved for its life (ros_domains), so that neither the other
+    # workers nor another suite or game beside it can hear its games; the first free one from
+    # the suite's own + the worker's number on, within 1..100 (the underlay's games take 101 up).
+    # Set before anything here starts DDS.
+    import ros_domains
+
+    first = int(os.environ.get('ROS_DOMAIN_ID') or 1) - 1 + int(XDIST_WORKER[2:])
+    WORKER_DOMAIN, _reservation = ros_domains.reserve((first + i) % 100 + 1 for i in range(100))
+    os.environ['ROS_DOMAIN_ID'] = WORKER_DOMAIN
 
 
 def pytest_collection_modifyitems(items):

@@ -10,7 +10,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,6 +23,7 @@ from game_checks import (
     game_under_way,
     stamp_ns,
 )
+from process_tree import alive
 
 from rlgl_doll.schedule import Schedule
 from rlgl_world.core.referee import Status, VerdictKind
@@ -489,13 +489,6 @@ def test_worker_processes_end_when_the_launcher_is_killed(tmp_path):
     process.kill()
     process.communicate(timeout=30)
     deadline = time.monotonic() + 20
-    while any(Path(f'/proc/{pid}').exists() and 'zombie' not in _state(pid) for pid in workers):
+    while any(alive(pid) for pid in workers):
         assert time.monotonic() < deadline, f'worker processes {workers} outlived their launcher'
         time.sleep(0.2)
-
-
-def _state(pid):
-    try:
-        return Path(f'/proc/{pid}/status').read_text().lower()
-    except OSError:
-        return 'zombie'

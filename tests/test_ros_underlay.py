@@ -18,7 +18,6 @@ one in holding colcon, catkin_pkg, numpy, ... itself (a real install has them fr
 system's packages) and in having no ros2cli.
 """
 
-import fcntl
 import os
 import re
 import signal
@@ -31,12 +30,12 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
-
-from rlgl_world.ros import launcher
+import ros_domains
 
 ROOT = Path(__file__).resolve().parents[1]
 REQUIREMENTS = ROOT / 'requirements'
-pytestmark = pytest.mark.underlay
+# Under xdist its first test waits on the whole build and its flow, not only on what is left.
+pytestmark = [pytest.mark.underlay, pytest.mark.timeout(1800)]
 
 # What a shell of this machine has before anything of the test suite's environment.
 SUITE_VARIABLES = (
@@ -173,26 +172,14 @@ class Flows:
         suite's own, no game on it now (its domain_lock is free) and not reserved by another
         flow or session. From 101 up, since ./rlgl test and .ci/run pick a suite's own from
         1..100; Fast DDS takes ids up to 232."""
-        for domain in map(str, range(101, 233)):
-            if domain == os.environ.get('ROS_DOMAIN_ID', '0'):
-                continue
-            game_lock = launcher.domain_lock_path(domain)
-            # flock: another open file, in this process or not, cannot take it too.
-            reservation = open(game_lock.with_suffix('.reserved'), 'a')
-            try:
-                fcntl.flock(reservation, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                with open(game_lock, 'a') as game:
-                    fcntl.flock(game, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
+        own = os.environ.get('ROS_DOMAIN_ID', '0')
+        domain, reservation = ros_domains.reserve(d for d in range(101, 233) if str(d) != own)
+        with self.lock:
+            self.reservations.append(reservation)
+            if self.stopped:
                 reservation.close()
-                continue
-            with self.lock:
-                self.reservations.append(reservation)
-                if self.stopped:
-                    reservation.close()
-                    raise RuntimeError('the test session is over')
-            return domain
-        raise AssertionError('no free ROS domain for an underlay game')
+                raise RuntimeError('the test session is over')
+        return domain
 
 
 def kill(process):
