@@ -9,7 +9,8 @@ from rlgl_world.ros import launcher
 def reserve(domains):
     """(domain, reservation file) for the first of `domains` that no one has reserved and on
     which no game runs now (its domain_lock is free)."""
-    for domain in map(str, domains):
+    domains = [str(d) for d in domains]
+    for domain in domains:
         game_lock = launcher.domain_lock_path(domain)
         # flock: another open file, in this process or not, cannot take it too.
         reservation = open(game_lock.with_suffix('.reserved'), 'a')  # noqa: SIM115
