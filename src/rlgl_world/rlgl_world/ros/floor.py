@@ -76,6 +76,10 @@ class _World(Node):
 
 
 class _Player(Node):
+    # The game's players share one parse of each state per process (player_node.parse_state);
+    # so do these, or the floor would pay for N decodes a step that a game does not make.
+    _last_state = (None, None)  # (bytes, their step)
+
     def __init__(self, robot_id: int, context):
         super().__init__('player', namespace=topics.namespace_of(robot_id), context=context)
         self.cmd = {name: 0 for name in Command.get_fields_and_field_types()}
@@ -89,7 +93,11 @@ class _Player(Node):
         )
 
     def _on_state(self, data: bytes) -> None:
-        self.cmd['step'] = self._state.decode(data).step
+        last_data, step = _Player._last_state
+        if data != last_data:
+            step = self._state.decode(data).step
+            _Player._last_state = (data, step)
+        self.cmd['step'] = step
         self._pub.publish(self._command.encode(self.cmd))
 
 
