@@ -178,6 +178,10 @@ def _sequence_head(pos: int, itemsize: int) -> struct.Struct:
     return head
 
 
+#: An empty sequence at pos (mod 4): the padding to 4 and a count of 0.
+_EMPTY_SEQUENCES = tuple(bytes(-pos % 4) + _COUNT.pack(0) for pos in range(4))
+
+
 def _encode(plan, values, out: bytearray) -> None:
     is_dict = isinstance(values, dict)
     get = values.get if is_dict else values.__getattribute__
@@ -187,11 +191,13 @@ def _encode(plan, values, out: bytearray) -> None:
             row = detail.values_of(values) if is_dict else [get(n) for n in detail.names]
             out += detail.at(pos).pack(*row)
         elif kind == 'sequence':
-            array = np.asarray(get(name), detail)
-            count = len(array)
-            out += _sequence_head(pos, detail.itemsize if count else 1).pack(count)
-            if count:
-                out += array.tobytes()
+            value = get(name)
+            if len(value) == 0:  # most Commands carry no pair: skip numpy (3 of 5.7 us)
+                out += _EMPTY_SEQUENCES[pos % 4]
+                continue
+            array = np.asarray(value, detail)
+            out += _sequence_head(pos, detail.itemsize).pack(len(array))
+            out += array.tobytes()
         elif kind == 'string':
             data = get(name).encode() + b'\x00'
             out += bytes(-pos % 4)
