@@ -240,3 +240,24 @@ def test_peak_memory_counts_each_child_by_its_own_high_water_mark():
     assert result.returncode == 0, result.stderr
     own, total = map(int, result.stdout.split())
     assert 200 << 10 <= total - own <= 260 << 10, (own, total)
+
+
+def test_the_floor_decodes_each_state_once_per_process_as_a_game_does(monkeypatch):
+    """The floor is a game's graph without its work: its players, like a game's (parse_state),
+    share one decode of each state, or the floor would be slowed by decodes no game makes."""
+    from rlgl_doll import cdr
+    from rlgl_world.ros.floor import floor_steps_per_second
+
+    decoded = {'WorldState': 0, 'Command': 0}
+    decode = cdr.Codec.decode
+
+    def counted(self, data, skip=frozenset()):
+        decoded[self.type_name] += 1
+        return decode(self, data, skip)
+
+    monkeypatch.setattr(cdr.Codec, 'decode', counted)
+    n = 4
+    assert floor_steps_per_second(n, seconds=0.5) > 0
+    steps = decoded['Command'] / n  # the world decodes each player's answer to each step
+    assert steps > 10
+    assert decoded['WorldState'] <= steps + 1, decoded
