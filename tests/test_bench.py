@@ -8,6 +8,7 @@ import subprocess
 import sys
 import time
 
+import pytest
 from process_tree import alive, command_line, descendants
 
 
@@ -57,7 +58,25 @@ def test_bench_writes_every_run_with_its_measurements(tmp_path):
         # a robot-step of 2 or 3 robots: the state's share and a command, tens to hundreds of bytes
         assert (r['bag_bytes_per_robot_step'] is None) == (mode == 'engine')
         assert mode == 'engine' or 50 < r['bag_bytes_per_robot_step'] < 5000
-    assert '| robots | mode |' in result.stdout
+    yardstick = results['machine']['yardstick']
+    assert yardstick['alone_s_runs'] == [yardstick['alone_s']] and yardstick['alone_s'] > 0
+    assert yardstick['two_at_once_s'] > 0
+    assert '| robots | mode |' in result.stdout and "The machine's yardstick" in result.stdout
+
+
+def test_the_yardstick_times_its_loop_in_each_interpreter_started_together():
+    from rlgl_world.cli import bench
+
+    pair = bench.yardstick_s(2)
+    assert len(pair) == 2 and all(0 < s < 60 for s in pair)
+
+
+def test_a_yardstick_loop_that_fails_is_an_error_naming_its_exit_code(monkeypatch):
+    from rlgl_world.cli import bench
+
+    monkeypatch.setattr(bench, '_YARDSTICK', 'raise SystemExit(3)')
+    with pytest.raises(RuntimeError, match=r'exit codes \[3, 3\]'):
+        bench.yardstick_s(2)
 
 
 def test_bench_rounds_pair_each_game_with_the_floor_run_after_it(tmp_path, monkeypatch):
@@ -79,6 +98,10 @@ def test_bench_rounds_pair_each_game_with_the_floor_run_after_it(tmp_path, monke
         }
 
     monkeypatch.setattr(bench, 'measure_apart', fake_measure)
+    yardsticks = iter([(0.3, 0.4), (0.2, 0.5), (0.4, 0.3), (0.1, 0.6)])
+    monkeypatch.setattr(
+        bench, 'yardstick', lambda: dict(zip(('alone_s', 'two_at_once_s'), next(yardsticks)))
+    )
     out = tmp_path / 'results.json'
     paper = load_scenario(robots=2, duration=1.0)
     assert bench.speed(paper, [2, 3], 0.5, 4, out) == 0
@@ -97,6 +120,10 @@ def test_bench_rounds_pair_each_game_with_the_floor_run_after_it(tmp_path, monke
     assert results['paper_game']['rtf'] == sorted(game_runs)[1]
     by_config = {(r['robots'], r['mode'], r['processes']): r for r in results['scaling']}
     assert by_config[(2, 'graph', 1)]['rtf_runs'] == game_runs
+    yardstick = results['machine']['yardstick']  # one a round, before its runs
+    assert yardstick['alone_s_runs'] == [0.3, 0.2, 0.4, 0.1] and yardstick['alone_s'] == 0.2
+    assert yardstick['two_at_once_s_runs'] == [0.4, 0.5, 0.3, 0.6]
+    assert yardstick['two_at_once_s'] == 0.4
 
 
 def test_a_sigterm_to_the_bench_alone_ends_the_game_it_measures(tmp_path):

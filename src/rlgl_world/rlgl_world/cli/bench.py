@@ -17,8 +17,10 @@ Machines here are shared and noisy, so the results are read as ratios of measure
 one run, and every configuration is run --repeats times (default 3), in rounds, and reported by
 its run of median real-time factor (with every run's rate in rtf_runs). The floor runs right
 after the paper game in each round, and the game's rate over the floor's of the same round is
-kept round by round (floor.paper_to_floor_runs, median paper_to_floor). The results are written
-with the machine's description to bench/results.json (summarised in the README).
+kept round by round (floor.paper_to_floor_runs, median paper_to_floor). Each round starts with
+the machine's yardstick (a fixed loop of pure Python, alone and two at once: machine.yardstick),
+which compares benches of different days. The results are written with the machine's
+description to bench/results.json (summarised in the README).
 
 The soak plays short games back to back in this one process, engine games first and then
 node-graph games (`play_game`, each with its own rclpy context, executor, nodes and bag), and
@@ -35,6 +37,7 @@ import gc
 import json
 import os
 import platform
+import subprocess
 import sys
 import tempfile
 import threading
@@ -60,6 +63,51 @@ def machine() -> dict:
         'cpus': os.cpu_count(),
         'python': platform.python_version(),
         'platform': platform.platform(),
+    }
+
+
+#: The machine's yardstick: a loop of pure Python that none of this project's code changes (the
+#: floor moves with it), timed in fresh interpreters at the start of every round. The machines
+#: here run at half their speed on some days, and two busy processes slow each other: benches of
+#: different days compare through it.
+YARDSTICK_ADDITIONS = 3_000_000
+YARDSTICK_TRIES = 3  # the fastest try of each: noise only ever slows a run
+_YARDSTICK = """
+import sys, time
+start_at, additions = float(sys.argv[1]), int(sys.argv[2])
+time.sleep(max(0.0, start_at - time.monotonic()))  # CLOCK_MONOTONIC: one clock for all
+t0 = time.perf_counter()
+total = 0
+for i in range(additions):
+    total += i
+print(time.perf_counter() - t0)
+"""
+
+
+def yardstick_s(copies: int) -> list[float]:
+    """Seconds of the yardstick's loop in each of `copies` fresh interpreters started together."""
+    start_at = str(time.monotonic() + 0.2)  # after every interpreter's start-up (30 ms)
+    runs = [
+        subprocess.Popen(
+            [sys.executable, '-c', _YARDSTICK, start_at, str(YARDSTICK_ADDITIONS)],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(copies)
+    ]
+    outs = [run.communicate()[0] for run in runs]
+    failed = [run.returncode for run in runs if run.returncode != 0]
+    if failed:
+        raise RuntimeError(f'the yardstick loop failed (exit codes {failed})')
+    return [float(out) for out in outs]
+
+
+def yardstick() -> dict:
+    """alone_s: the loop alone; two_at_once_s: the slower of two run at once (a game in two
+    processes waits on its slower one); each the fastest of YARDSTICK_TRIES tries."""
+    return {
+        'alone_s': min(yardstick_s(1)[0] for _ in range(YARDSTICK_TRIES)),
+        'two_at_once_s': min(max(yardstick_s(2)) for _ in range(YARDSTICK_TRIES)),
     }
 
 
@@ -325,6 +373,12 @@ def measure_apart(mode: str, scenario, processes: int = 1) -> dict:
         return pool.submit(_measure_in_child, mode, scenario, processes, os.getpid()).result()
 
 
+def lower_median(values) -> float:
+    """The median of an odd count, the lower of the middle two of an even one (as median_run)."""
+    ranked = sorted(values)
+    return ranked[(len(ranked) - 1) // 2]
+
+
 def median_run(runs: list[dict]) -> dict:
     """The run of median real-time factor (the lower one of an even count), with every run's
     rate in ``rtf_runs``."""
@@ -351,8 +405,10 @@ def speed(paper, scaling, scaling_duration, repeats: int, out: Path) -> int:
     # speed drifts over minutes, and runs next to each other drift least
     configs.insert(configs.index(('graph', paper, 1)) + 1, ('floor', paper, 1))
     measured = [[] for _ in configs]
+    yardsticks = []
     for round_ in range(repeats):
         print(f'round {round_ + 1} of {repeats}', flush=True)
+        yardsticks.append(yardstick())
         for k, (mode, scenario, processes) in enumerate(configs):
             measured[k].append(measure_apart(mode, scenario, processes))
     results_of = {
@@ -368,11 +424,21 @@ def speed(paper, scaling, scaling_duration, repeats: int, out: Path) -> int:
     floor['paper_to_floor_runs'] = [
         g['rtf'] / f['rtf'] for g, f in zip(game_runs, floor_runs, strict=True)
     ]
-    ratios = sorted(floor['paper_to_floor_runs'])
-    floor['paper_to_floor'] = ratios[(len(ratios) - 1) // 2]  # the lower median, as median_run
+    floor['paper_to_floor'] = lower_median(floor['paper_to_floor_runs'])
+    alone, two_at_once = ([y[key] for y in yardsticks] for key in ('alone_s', 'two_at_once_s'))
     results = {
         'date': datetime.datetime.now().isoformat(timespec='seconds'),
-        'machine': machine(),
+        'machine': {
+            **machine(),
+            'yardstick': {
+                'additions': YARDSTICK_ADDITIONS,
+                'tries': YARDSTICK_TRIES,
+                'alone_s': lower_median(alone),
+                'two_at_once_s': lower_median(two_at_once),
+                'alone_s_runs': alone,
+                'two_at_once_s_runs': two_at_once,
+            },
+        },
         'wall_s': time.monotonic() - wall0,
         'repeats': repeats,
         'paper_game': {k: game[k] for k in ('robots', 'processes', 'sim_s', 'wall_s', 'rtf')},
@@ -394,9 +460,22 @@ def speed(paper, scaling, scaling_duration, repeats: int, out: Path) -> int:
     return 0
 
 
-def spread(rates) -> str:
-    """' (lowest-highest)' of several runs' rates; nothing for one."""
-    return f' ({min(rates):.2f}-{max(rates):.2f})' if len(rates) > 1 else ''
+def spread(values) -> str:
+    """' (lowest-highest)' of several runs' values; nothing for one."""
+    return f' ({min(values):.2f}-{max(values):.2f})' if len(values) > 1 else ''
+
+
+def yardstick_sentence(machine: dict) -> str:
+    """' The machine's yardstick: ...' (nothing for results from before it)."""
+    y = machine.get('yardstick')
+    if y is None:
+        return ''
+    return (
+        f" The machine's yardstick ({y['additions']:,} additions of pure Python, the fastest of"
+        f' {y["tries"]} tries at the start of each round): {y["alone_s"]:.2f} s'
+        f'{spread(y["alone_s_runs"])} alone, {y["two_at_once_s"]:.2f} s'
+        f'{spread(y["two_at_once_s_runs"])} two at once.'
+    )
 
 
 def format_speed(results: dict) -> str:
@@ -412,7 +491,7 @@ def format_speed(results: dict) -> str:
         f'after the game in each round, the game at {floor["paper_to_floor"]:.2f}'
         f'{spread(floor["paper_to_floor_runs"])} of its rate, round by round; the engine: '
         f'{engine["rtf"]:.2f}, act p50 {engine["act_us_p50"]:.1f} us, p95 '
-        f'{engine["act_us_p95"]:.1f} us.',
+        f'{engine["act_us_p95"]:.1f} us.{yardstick_sentence(results["machine"])}',
         '',
         '| robots | mode | processes | sim s | real-time factor | act p50 us | peak RSS MB '
         '| bag bytes / robot-step |',
