@@ -3,6 +3,7 @@
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -64,32 +65,43 @@ def test_bench_writes_every_run_with_its_measurements(tmp_path):
     assert '| robots | mode |' in result.stdout and "The machine's yardstick" in result.stdout
 
 
-def test_the_yardstick_times_its_loop_in_each_interpreter_started_together():
+def test_the_yardstick_loops_of_two_interpreters_run_at_once():
     from rlgl_world.cli import bench
 
-    pair = bench.yardstick_s(2)
-    assert len(pair) == 2 and all(0 < s < 60 for s in pair)
+    spans = bench.yardstick_spans(2)
+    assert len(spans) == 2 and all(start < end for start, end in spans)
+    assert max(start for start, _ in spans) < min(end for _, end in spans)
 
 
-def test_a_yardstick_loop_that_fails_is_an_error_naming_its_exit_code(monkeypatch):
+@pytest.mark.parametrize(
+    'loop, message',
+    [
+        ('raise SystemExit(3)', 'exited with code 3 before it started'),
+        ("print('ready', flush=True); import os; os.kill(os.getpid(), 9)", 'killed by SIGKILL'),
+        ("print('ready', flush=True); input(); print('fast')", "printed 'fast\\n', not its times"),
+    ],
+)
+def test_a_yardstick_loop_that_fails_is_an_error_saying_how(monkeypatch, loop, message):
     from rlgl_world.cli import bench
 
-    monkeypatch.setattr(bench, '_YARDSTICK', 'raise SystemExit(3)')
-    with pytest.raises(RuntimeError, match=r'exit codes \[3, 3\]'):
-        bench.yardstick_s(2)
+    monkeypatch.setattr(bench, '_YARDSTICK', loop)
+    with pytest.raises(RuntimeError, match=re.escape(message)):
+        bench.yardstick_spans(2)
 
 
-def test_bench_rounds_pair_each_game_with_the_floor_run_after_it(tmp_path, monkeypatch):
+def test_bench_rounds_pair_each_game_with_the_floor_run_after_it(tmp_path, monkeypatch, capsys):
     """Every configuration once a round, the floor right after the paper game; each reported by
     its lower-median run, the game's rate over the floor's kept round by round. The runs are
-    made up here (their rate says which call made them), so the test sees the order."""
+    made up here (their rate says which call made them), so the test sees the order. Each round
+    starts with the machine's yardstick; a round whose yardstick fails goes on without it."""
     from rlgl_world.cli import bench
     from rlgl_world.core.scenario_file import load_scenario
 
-    calls = []
+    calls, order = [], []
 
     def fake_measure(mode, scenario, processes=1):
         calls.append((mode, scenario.n_robots, processes))
+        order.append(calls[-1])
         rtf = {'graph': 5.0, 'floor': 10.0, 'engine': 2.0}[mode] + len(calls) % 4
         return {
             **dict(robots=scenario.n_robots, processes=processes, mode=mode, rtf=rtf),
@@ -98,10 +110,16 @@ def test_bench_rounds_pair_each_game_with_the_floor_run_after_it(tmp_path, monke
         }
 
     monkeypatch.setattr(bench, 'measure_apart', fake_measure)
-    yardsticks = iter([(0.3, 0.4), (0.2, 0.5), (0.4, 0.3), (0.1, 0.6)])
-    monkeypatch.setattr(
-        bench, 'yardstick', lambda: dict(zip(('alone_s', 'two_at_once_s'), next(yardsticks)))
-    )
+    yardsticks = iter([(0.3, 0.4), None, (0.4, 0.3), (0.1, 0.6)])
+
+    def fake_yardstick():
+        order.append('yardstick')
+        values = next(yardsticks)
+        if values is None:
+            raise RuntimeError('the yardstick loop exited with code 1')
+        return dict(zip(('alone_s', 'two_at_once_s'), values))
+
+    monkeypatch.setattr(bench, 'yardstick', fake_yardstick)
     out = tmp_path / 'results.json'
     paper = load_scenario(robots=2, duration=1.0)
     assert bench.speed(paper, [2, 3], 0.5, 4, out) == 0
@@ -109,7 +127,10 @@ def test_bench_rounds_pair_each_game_with_the_floor_run_after_it(tmp_path, monke
         ('graph', 2, 1), ('floor', 2, 1), ('graph', 2, 2), ('engine', 2, 1),
         ('graph', 3, 1), ('graph', 3, 2), ('engine', 3, 1),
     ]  # fmt: skip
-    assert calls == one_round * 4
+    assert order == (['yardstick'] + one_round) * 4
+    assert (
+        'round 2: no yardstick (the yardstick loop exited with code 1)' in capsys.readouterr().out
+    )
     results = json.loads(out.read_text())
     game_runs = [5.0 + (1 + 7 * r) % 4 for r in range(4)]  # calls 1, 8, 15, 22
     floor_runs = [10.0 + (2 + 7 * r) % 4 for r in range(4)]  # calls 2, 9, 16, 23
@@ -120,9 +141,9 @@ def test_bench_rounds_pair_each_game_with_the_floor_run_after_it(tmp_path, monke
     assert results['paper_game']['rtf'] == sorted(game_runs)[1]
     by_config = {(r['robots'], r['mode'], r['processes']): r for r in results['scaling']}
     assert by_config[(2, 'graph', 1)]['rtf_runs'] == game_runs
-    yardstick = results['machine']['yardstick']  # one a round, before its runs
-    assert yardstick['alone_s_runs'] == [0.3, 0.2, 0.4, 0.1] and yardstick['alone_s'] == 0.2
-    assert yardstick['two_at_once_s_runs'] == [0.4, 0.5, 0.3, 0.6]
+    yardstick = results['machine']['yardstick']  # the rounds that had one
+    assert yardstick['alone_s_runs'] == [0.3, 0.4, 0.1] and yardstick['alone_s'] == 0.3
+    assert yardstick['two_at_once_s_runs'] == [0.4, 0.3, 0.6]
     assert yardstick['two_at_once_s'] == 0.4
 
 

@@ -37,6 +37,7 @@ import gc
 import json
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -46,7 +47,7 @@ from pathlib import Path
 
 from rlgl_world.core.engine import run_game
 from rlgl_world.core.scenario_file import load_scenario
-from rlgl_world.ros.launcher import StopSignals, end_with_parent, play_game
+from rlgl_world.ros.launcher import StopSignals, end_cause, end_with_parent, play_game
 
 #: What may grow from the end of the warm-up game to the end of the soak, per kind of game.
 #: Memory: the allocator keeps freed pages and caches grow to their working size, so some
@@ -69,45 +70,73 @@ def machine() -> dict:
 #: The machine's yardstick: a loop of pure Python that none of this project's code changes (the
 #: floor moves with it), timed in fresh interpreters at the start of every round. The machines
 #: here run at half their speed on some days, and two busy processes slow each other: benches of
-#: different days compare through it.
+#: different days compare through it (it samples a second of each round: compare medians).
 YARDSTICK_ADDITIONS = 3_000_000
 YARDSTICK_TRIES = 3  # the fastest try of each: noise only ever slows a run
 _YARDSTICK = """
 import sys, time
-start_at, additions = float(sys.argv[1]), int(sys.argv[2])
-time.sleep(max(0.0, start_at - time.monotonic()))  # CLOCK_MONOTONIC: one clock for all
-t0 = time.perf_counter()
+print('ready', flush=True)
+if not sys.stdin.readline():
+    sys.exit(0)  # the bench is gone
+start = time.monotonic()
 total = 0
-for i in range(additions):
+for i in range(int(sys.argv[1])):
     total += i
-print(time.perf_counter() - t0)
+print(start, time.monotonic(), flush=True)
 """
 
 
-def yardstick_s(copies: int) -> list[float]:
-    """Seconds of the yardstick's loop in each of `copies` fresh interpreters started together."""
-    start_at = str(time.monotonic() + 0.2)  # after every interpreter's start-up (30 ms)
+def yardstick_spans(copies: int, timeout: float = 60.0) -> list[tuple[float, float]]:
+    """(start, end) on CLOCK_MONOTONIC of the yardstick's loop in each of `copies` fresh
+    interpreters, released together once every one has started; RuntimeError saying how one
+    failed."""
     runs = [
         subprocess.Popen(
-            [sys.executable, '-c', _YARDSTICK, start_at, str(YARDSTICK_ADDITIONS)],
+            [sys.executable, '-c', _YARDSTICK, str(YARDSTICK_ADDITIONS)],
+            stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             text=True,
         )
         for _ in range(copies)
     ]
-    outs = [run.communicate()[0] for run in runs]
-    failed = [run.returncode for run in runs if run.returncode != 0]
-    if failed:
-        raise RuntimeError(f'the yardstick loop failed (exit codes {failed})')
-    return [float(out) for out in outs]
+    try:
+        for run in runs:
+            if run.stdout.readline() != 'ready\n':
+                raise RuntimeError(
+                    f'the yardstick loop {end_cause(run.wait(timeout))} before it started'
+                )
+        for run in runs:
+            with contextlib.suppress(BrokenPipeError):  # one gone already: its end says how
+                run.stdin.write('\n')
+                run.stdin.flush()
+        outs = [run.communicate(timeout=timeout)[0] for run in runs]
+    finally:
+        for run in runs:
+            if run.poll() is None:
+                run.kill()
+                run.wait()
+    spans = []
+    for run, out in zip(runs, outs, strict=True):
+        if run.returncode != 0:
+            raise RuntimeError(f'the yardstick loop {end_cause(run.returncode)}')
+        try:
+            start, end = (float(value) for value in out.split())
+        except ValueError:
+            raise RuntimeError(f'the yardstick loop printed {out!r}, not its times') from None
+        spans.append((start, end))
+    return spans
 
 
 def yardstick() -> dict:
     """alone_s: the loop alone; two_at_once_s: the slower of two run at once (a game in two
     processes waits on its slower one); each the fastest of YARDSTICK_TRIES tries."""
+
+    def seconds(copies: int) -> float:
+        return max(end - start for start, end in yardstick_spans(copies))
+
     return {
-        'alone_s': min(yardstick_s(1)[0] for _ in range(YARDSTICK_TRIES)),
-        'two_at_once_s': min(max(yardstick_s(2)) for _ in range(YARDSTICK_TRIES)),
+        'alone_s': min(seconds(1) for _ in range(YARDSTICK_TRIES)),
+        'two_at_once_s': min(seconds(2) for _ in range(YARDSTICK_TRIES)),
     }
 
 
@@ -373,17 +402,12 @@ def measure_apart(mode: str, scenario, processes: int = 1) -> dict:
         return pool.submit(_measure_in_child, mode, scenario, processes, os.getpid()).result()
 
 
-def lower_median(values) -> float:
-    """The median of an odd count, the lower of the middle two of an even one (as median_run)."""
-    ranked = sorted(values)
-    return ranked[(len(ranked) - 1) // 2]
-
-
 def median_run(runs: list[dict]) -> dict:
     """The run of median real-time factor (the lower one of an even count), with every run's
     rate in ``rtf_runs``."""
-    ranked = sorted(runs, key=lambda r: r['rtf'])
-    return {**ranked[(len(ranked) - 1) // 2], 'rtf_runs': [r['rtf'] for r in runs]}
+    rates = [r['rtf'] for r in runs]
+    median = runs[rates.index(statistics.median_low(rates))]
+    return {**median, 'rtf_runs': rates}
 
 
 def speed(paper, scaling, scaling_duration, repeats: int, out: Path) -> int:
@@ -408,7 +432,10 @@ def speed(paper, scaling, scaling_duration, repeats: int, out: Path) -> int:
     yardsticks = []
     for round_ in range(repeats):
         print(f'round {round_ + 1} of {repeats}', flush=True)
-        yardsticks.append(yardstick())
+        try:
+            yardsticks.append(yardstick())
+        except RuntimeError as exc:  # a measurement aside: the rounds go on without it
+            print(f'round {round_ + 1}: no yardstick ({exc})', flush=True)
         for k, (mode, scenario, processes) in enumerate(configs):
             measured[k].append(measure_apart(mode, scenario, processes))
     results_of = {
@@ -424,21 +451,23 @@ def speed(paper, scaling, scaling_duration, repeats: int, out: Path) -> int:
     floor['paper_to_floor_runs'] = [
         g['rtf'] / f['rtf'] for g, f in zip(game_runs, floor_runs, strict=True)
     ]
-    floor['paper_to_floor'] = lower_median(floor['paper_to_floor_runs'])
+    floor['paper_to_floor'] = statistics.median_low(floor['paper_to_floor_runs'])
     alone, two_at_once = ([y[key] for y in yardsticks] for key in ('alone_s', 'two_at_once_s'))
+    yardstick_results = (
+        {
+            'additions': YARDSTICK_ADDITIONS,
+            'tries': YARDSTICK_TRIES,
+            'alone_s': statistics.median_low(alone),
+            'two_at_once_s': statistics.median_low(two_at_once),
+            'alone_s_runs': alone,
+            'two_at_once_s_runs': two_at_once,
+        }
+        if yardsticks
+        else None  # every round's failed
+    )
     results = {
         'date': datetime.datetime.now().isoformat(timespec='seconds'),
-        'machine': {
-            **machine(),
-            'yardstick': {
-                'additions': YARDSTICK_ADDITIONS,
-                'tries': YARDSTICK_TRIES,
-                'alone_s': lower_median(alone),
-                'two_at_once_s': lower_median(two_at_once),
-                'alone_s_runs': alone,
-                'two_at_once_s_runs': two_at_once,
-            },
-        },
+        'machine': {**machine(), 'yardstick': yardstick_results},
         'wall_s': time.monotonic() - wall0,
         'repeats': repeats,
         'paper_game': {k: game[k] for k in ('robots', 'processes', 'sim_s', 'wall_s', 'rtf')},
@@ -466,7 +495,7 @@ def spread(values) -> str:
 
 
 def yardstick_sentence(machine: dict) -> str:
-    """' The machine's yardstick: ...' (nothing for results from before it)."""
+    """' The machine's yardstick: ...' (nothing for results without one)."""
     y = machine.get('yardstick')
     if y is None:
         return ''
