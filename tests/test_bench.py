@@ -63,6 +63,49 @@ def test_bench_writes_every_run_with_its_measurements(tmp_path):
     assert yardstick['alone_s_runs'] == [yardstick['alone_s']] and yardstick['alone_s'] > 0
     assert yardstick['two_at_once_s'] > 0
     assert '| robots | mode |' in result.stdout and "The machine's yardstick" in result.stdout
+    # robots 2 and 3 only: of the targets, those of the paper game and the whole bench are judged
+    judged = {v['target'].split(' ')[0]: v['reached'] for v in results['targets']}
+    assert len(results['targets']) == 8 and '| target | this bench | |' in result.stdout
+    assert None not in (judged['paper'], judged['the'])
+    assert [v['value'] for v in results['targets'][2:6]] == [None] * 4
+
+
+def test_each_target_is_reached_missed_or_not_measured():
+    from rlgl_world.cli import bench
+
+    def run(robots, mode, processes, **values):
+        return dict(robots=robots, mode=mode, processes=processes, **values)
+
+    results = {
+        'paper_game': {'rtf': 5.0},
+        'floor': {'paper_to_floor': 0.49},
+        'wall_s': 901.0,
+        'scaling': [
+            run(22, 'engine', 1, act_us_p50=25.0, rtf=20.0, bag_bytes_per_robot_step=None),
+            run(22, 'graph', 1, act_us_p50=19.0, rtf=5.0, bag_bytes_per_robot_step=251.0),
+            run(456, 'engine', 1, act_us_p50=40.5, rtf=1.0, bag_bytes_per_robot_step=None),
+        ],
+    }
+    verdicts = bench.target_verdicts(results)
+    assert [v['reached'] for v in verdicts] == [True, False, True, False, True, None, False, False]
+    assert verdicts[0]['target'] == (
+        'paper game, graph, 1 process, recorded: real-time factor >= 5'
+    )
+    assert verdicts[5]['value'] is None and verdicts[6]['value'] == 251.0
+    table = bench.format_speed(
+        {
+            **results,
+            'repeats': 1,
+            'machine': {},
+            'paper_game': dict(robots=22, rtf=5.0, sim_s=1.0, wall_s=0.2),
+            'floor': dict(rtf=10.0, rtf_runs=[10.0], paper_to_floor=0.49, paper_to_floor_runs=[]),
+            'engine': dict(rtf=20.0, act_us_p50=25.0, act_us_p95=30.0),
+            'scaling': [],
+            'targets': verdicts,
+        }
+    )
+    assert '| 100 robots, graph, 2 processes: real-time factor >= 1 | not measured |  |' in table
+    assert '| the whole bench, s <= 900 | 901.00 | missed |' in table
 
 
 def test_the_yardstick_loops_of_two_interpreters_run_at_once():

@@ -19,7 +19,8 @@ its run of median real-time factor (with every run's rate in rtf_runs). The floo
 after the paper game in each round, and the game's rate over the floor's of the same round is
 kept round by round (floor.paper_to_floor_runs, median paper_to_floor). Each round starts with
 the machine's yardstick (a fixed loop of pure Python, alone and two at once: machine.yardstick),
-which compares benches of different days. The results are written with the machine's
+which compares benches of different days. Each speed target (TARGETS) is judged on the results:
+reached, missed, or not measured by this bench. The results are written with the machine's
 description to bench/results.json (summarised in the README).
 
 The soak plays short games back to back in this one process, engine games first and then
@@ -482,6 +483,7 @@ def speed(paper, scaling, scaling_duration, repeats: int, out: Path) -> int:
             if mode != 'floor' and scenario.n_robots in scaling
         ],
     }
+    results['targets'] = target_verdicts(results)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=2) + '\n')
     print(format_speed(results))
@@ -492,6 +494,74 @@ def speed(paper, scaling, scaling_duration, repeats: int, out: Path) -> int:
 def spread(values) -> str:
     """' (lowest-highest)' of several runs' values; nothing for one."""
     return f' ({min(values):.2f}-{max(values):.2f})' if len(values) > 1 else ''
+
+
+def _scaling_value(results: dict, robots: int, mode: str, processes: int, key: str):
+    """key of the scaling run of that configuration (None: the bench did not run it)."""
+    for run in results['scaling']:
+        if (run['robots'], run['mode'], run['processes']) == (robots, mode, processes):
+            return run[key]
+    return None
+
+
+def _largest_bag(results: dict):
+    bags = [r['bag_bytes_per_robot_step'] for r in results['scaling']]
+    return max((b for b in bags if b is not None), default=None)
+
+
+#: The speed targets (issue 9), each judged on a bench's results: (what is measured, its value
+#: in the results or None where this bench did not measure it, '>=' or '<=', the bound). Not
+#: here: an 80 s game of 456 robots through the graph completing (about 6 to 11 minutes alone).
+TARGETS = (
+    (
+        'paper game, graph, 1 process, recorded: real-time factor',
+        lambda r: r['paper_game']['rtf'],
+        '>=',
+        5.0,
+    ),
+    ("the paper game's rate over the floor's", lambda r: r['floor']['paper_to_floor'], '>=', 0.5),
+    (
+        'engine act p50 at 22 robots, us',
+        lambda r: _scaling_value(r, 22, 'engine', 1, 'act_us_p50'),
+        '<=',
+        25.0,
+    ),
+    (
+        'engine act p50 at 456 robots, us',
+        lambda r: _scaling_value(r, 456, 'engine', 1, 'act_us_p50'),
+        '<=',
+        40.0,
+    ),
+    (
+        'engine real-time factor at 456 robots',
+        lambda r: _scaling_value(r, 456, 'engine', 1, 'rtf'),
+        '>=',
+        1.0,
+    ),
+    (
+        '100 robots, graph, 2 processes: real-time factor',
+        lambda r: _scaling_value(r, 100, 'graph', 2, 'rtf'),
+        '>=',
+        1.0,
+    ),
+    ('bag bytes per robot-step, largest of the runs', _largest_bag, '<=', 250.0),
+    ('the whole bench, s', lambda r: r['wall_s'], '<=', 900.0),
+)
+
+
+def target_verdicts(results: dict) -> list[dict]:
+    """[{'target', 'value', 'reached'}] of every TARGETS entry (reached None: not measured)."""
+    verdicts = []
+    for what, value_of, relation, bound in TARGETS:
+        value = value_of(results)
+        if value is None:
+            reached = None
+        else:
+            reached = value >= bound if relation == '>=' else value <= bound
+        verdicts.append(
+            {'target': f'{what} {relation} {bound:g}', 'value': value, 'reached': reached}
+        )
+    return verdicts
 
 
 def yardstick_sentence(machine: dict) -> str:
@@ -534,6 +604,12 @@ def format_speed(results: dict) -> str:
             f'| {r["robots"]} | {r["mode"]} | {r["processes"]} | {r["sim_s"]:g} | {r["rtf"]:.2f}'
             f'{spread(r["rtf_runs"])} | {r["act_us_p50"]:.1f} | {r["peak_rss_mb"]:.0f} | {bag} |'
         )
+    if results.get('targets'):  # results written before the targets were judged have none
+        lines += ['', '| target | this bench | |', '| --- | ---: | --- |']
+    for v in results.get('targets', []):
+        value = 'not measured' if v['value'] is None else f'{v["value"]:.2f}'
+        verdict = {True: 'reached', False: 'missed', None: ''}[v['reached']]
+        lines.append(f'| {v["target"]} | {value} | {verdict} |')
     return '\n'.join(lines)
 
 
