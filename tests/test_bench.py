@@ -122,6 +122,7 @@ def test_the_yardstick_loops_of_two_interpreters_run_at_once():
         ('raise SystemExit(3)', 'exited with code 3 before it started'),
         ("print('ready', flush=True); import os; os.kill(os.getpid(), 9)", 'killed by SIGKILL'),
         ("print('ready', flush=True); input(); print('fast')", "printed 'fast\\n', not its times"),
+        ("print('ready', flush=True); import time; time.sleep(30)", 'did not end in 1 s'),
     ],
 )
 def test_a_yardstick_loop_that_fails_is_an_error_saying_how(monkeypatch, loop, message):
@@ -129,7 +130,7 @@ def test_a_yardstick_loop_that_fails_is_an_error_saying_how(monkeypatch, loop, m
 
     monkeypatch.setattr(bench, '_YARDSTICK', loop)
     with pytest.raises(RuntimeError, match=re.escape(message)):
-        bench.yardstick_spans(2)
+        bench.yardstick_spans(2, timeout=1.0)
 
 
 def test_bench_rounds_pair_each_game_with_the_floor_run_after_it(tmp_path, monkeypatch, capsys):

@@ -111,6 +111,8 @@ def yardstick_spans(copies: int, timeout: float = 60.0) -> list[tuple[float, flo
                 run.stdin.write('\n')
                 run.stdin.flush()
         outs = [run.communicate(timeout=timeout)[0] for run in runs]
+    except subprocess.TimeoutExpired:
+        raise RuntimeError(f'the yardstick loop did not end in {timeout:g} s') from None
     finally:
         for run in runs:
             if run.poll() is None:
