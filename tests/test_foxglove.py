@@ -3,7 +3,9 @@
 schemas, and decodes the raw CDR it is sent: from the bridge alone, from a running game, from
 a replayed bag; the server is gone when the game ends."""
 
+import contextlib
 import math
+import os
 import re
 import socket
 import subprocess
@@ -43,8 +45,30 @@ def light(state, seconds):
 
 
 def assert_refused(port):
-    with pytest.raises(ConnectionRefusedError):
+    """Nobody accepts on port. A reset counts as a refusal: the suite's other workers bind ports
+    of their own, and the kernel may give one the port just freed (seen once in CI)."""
+    with pytest.raises((ConnectionRefusedError, ConnectionResetError)):
         socket.create_connection(('127.0.0.1', port), timeout=5).close()
+
+
+def listening_here(port: int) -> bool:
+    """Whether a socket of this process listens on TCP port (read from /proc, not by connecting,
+    which another process's server could answer on a port the kernel reused)."""
+    ours = set()
+    for fd in os.listdir('/proc/self/fd'):
+        with contextlib.suppress(OSError):  # an fd closed meanwhile
+            target = os.readlink(f'/proc/self/fd/{fd}')
+            if target.startswith('socket:['):
+                ours.add(target[len('socket:[') : -1])
+    for table in ('/proc/net/tcp', '/proc/net/tcp6'):
+        with open(table) as rows:
+            next(rows)  # the header
+            for row in rows:
+                local, state, inode = (row.split()[k] for k in (1, 3, 9))
+                listens = state == '0A'  # TCP_LISTEN
+                if listens and int(local.rsplit(':', 1)[1], 16) == port and inode in ours:
+                    return True
+    return False
 
 
 @pytest.fixture
@@ -120,10 +144,11 @@ def test_after_close_the_port_is_free_and_clients_are_disconnected(bridge):
     with FoxgloveClient(bridge.url) as client:
         assert client.read_until(lambda c: c.server_info, 10)
         port = bridge.port
+        assert listening_here(port)
         bridge.close()
         bridge.close()  # idempotent
         assert not client.read_until(lambda c: False, 5) and client.closed
-    assert_refused(port)
+    assert not listening_here(port)
     bridge.log('/doll/light', serialize_message(light(Light.GREEN, 0.0)), 0)  # ignored, no error
 
 
