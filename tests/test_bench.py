@@ -63,49 +63,77 @@ def test_bench_writes_every_run_with_its_measurements(tmp_path):
     assert yardstick['alone_s_runs'] == [yardstick['alone_s']] and yardstick['alone_s'] > 0
     assert yardstick['two_at_once_s'] > 0
     assert '| robots | mode |' in result.stdout and "The machine's yardstick" in result.stdout
-    # robots 2 and 3 only: of the targets, those of the paper game and the whole bench are judged
-    judged = {v['target'].split(' ')[0]: v['reached'] for v in results['targets']}
+    # 2 robots for 1 s is not the default bench: no target is judged on it
     assert len(results['targets']) == 8 and '| target | this bench | |' in result.stdout
-    assert None not in (judged['paper'], judged['the'])
-    assert [v['value'] for v in results['targets'][2:6]] == [None] * 4
+    assert all(v['value'] is None and v['reached'] is None for v in results['targets'])
 
 
-def test_each_target_is_reached_missed_or_not_measured():
+def default_bench_results(**changes):
+    """Results of a default bench, made up: every run of the series, the whole paper game."""
+    from rlgl_world.core.scenario_file import load_scenario
+
+    paper = load_scenario()
+    runs = [
+        dict(robots=n, mode=mode, processes=p, sim_s=sim_s, rtf=1.5, act_us_p50=20.0)
+        | dict(bag_bytes_per_robot_step=None if mode == 'engine' else 90.0)
+        for n, sim_s in ((paper.n_robots, paper.duration), (100, 10.0), (456, 3.0))
+        for mode, p in (('graph', 1), ('graph', 2), ('engine', 1))
+    ]
+    results = {
+        'repeats': 3,
+        'wall_s': 800.0,
+        'paper_game': dict(robots=paper.n_robots, sim_s=paper.duration, rtf=5.0),
+        'floor': dict(paper_to_floor=0.49),
+        'engine': dict(act_us_p50=25.0),
+        'scaling': runs,
+    }
+    for key, value in changes.items():
+        results[key] = value
+    return results
+
+
+def test_each_target_is_reached_or_missed_on_a_default_bench():
     from rlgl_world.cli import bench
 
-    def run(robots, mode, processes, **values):
-        return dict(robots=robots, mode=mode, processes=processes, **values)
-
-    results = {
-        'paper_game': {'rtf': 5.0},
-        'floor': {'paper_to_floor': 0.49},
-        'wall_s': 901.0,
-        'scaling': [
-            run(22, 'engine', 1, act_us_p50=25.0, rtf=20.0, bag_bytes_per_robot_step=None),
-            run(22, 'graph', 1, act_us_p50=19.0, rtf=5.0, bag_bytes_per_robot_step=251.0),
-            run(456, 'engine', 1, act_us_p50=40.5, rtf=1.0, bag_bytes_per_robot_step=None),
-        ],
-    }
+    results = default_bench_results()
+    results['scaling'][-1]['act_us_p50'] = 40.5  # 456 robots, engine
+    results['scaling'][3]['bag_bytes_per_robot_step'] = 251.0  # 100 robots, graph, 1 process
     verdicts = bench.target_verdicts(results)
-    assert [v['reached'] for v in verdicts] == [True, False, True, False, True, None, False, False]
+    assert [v['reached'] for v in verdicts] == [True, False, True, False, True, True, False, True]
     assert verdicts[0]['target'] == (
         'paper game, graph, 1 process, recorded: real-time factor >= 5'
     )
-    assert verdicts[5]['value'] is None and verdicts[6]['value'] == 251.0
+    assert [v['value'] for v in verdicts] == [5.0, 0.49, 25.0, 40.5, 1.5, 1.5, 251.0, 800.0]
+
+
+def test_a_target_the_bench_did_not_play_as_by_default_is_not_measured():
+    from rlgl_world.cli import bench
+
+    short = default_bench_results()
+    short['paper_game']['sim_s'] = 40.0  # --duration 40
+    short['scaling'][-1]['sim_s'] = 1.0  # --scaling-duration 1 (456 robots, engine)
+    verdicts = bench.target_verdicts(short)
+    not_measured = [v['target'] for v in verdicts if v['value'] is None]
+    assert [v['reached'] for v in verdicts] == [None, None, None, None, None, True, None, None]
+    assert len(not_measured) == 7  # the bags and the whole bench need every default run
+    fewer = bench.target_verdicts(default_bench_results(repeats=1))
+    assert fewer[-1]['value'] is None and fewer[0]['reached'] is True
     table = bench.format_speed(
         {
-            **results,
             'repeats': 1,
             'machine': {},
-            'paper_game': dict(robots=22, rtf=5.0, sim_s=1.0, wall_s=0.2),
-            'floor': dict(rtf=10.0, rtf_runs=[10.0], paper_to_floor=0.49, paper_to_floor_runs=[]),
+            'paper_game': dict(robots=2, rtf=5.0, sim_s=1.0, wall_s=0.2),
+            'floor': dict(rtf=10.0, rtf_runs=[10.0], paper_to_floor=0.5, paper_to_floor_runs=[]),
             'engine': dict(rtf=20.0, act_us_p50=25.0, act_us_p95=30.0),
             'scaling': [],
             'targets': verdicts,
         }
     )
-    assert '| 100 robots, graph, 2 processes: real-time factor >= 1 | not measured |  |' in table
-    assert '| the whole bench, s <= 900 | 901.00 | missed |' in table
+    assert '| engine real-time factor at 456 robots (first 3 s) >= 1 | not measured |  |' in table
+    assert (
+        '| 100 robots, graph, 2 processes (first 10 s): real-time factor >= 1 | 1.50 | reached |'
+        in table
+    )
 
 
 def test_the_yardstick_loops_of_two_interpreters_run_at_once():
@@ -119,7 +147,8 @@ def test_the_yardstick_loops_of_two_interpreters_run_at_once():
 @pytest.mark.parametrize(
     'loop, message',
     [
-        ('raise SystemExit(3)', 'exited with code 3 before it started'),
+        ('raise SystemExit(3)', "exited with code 3 (said '')"),
+        ('import time; time.sleep(30)', "did not start (said '')"),
         ("print('ready', flush=True); import os; os.kill(os.getpid(), 9)", 'killed by SIGKILL'),
         ("print('ready', flush=True); input(); print('fast')", "printed 'fast\\n', not its times"),
         ("print('ready', flush=True); import time; time.sleep(30)", 'did not end in 1 s'),

@@ -38,6 +38,8 @@ import gc
 import json
 import os
 import platform
+import select
+import signal
 import statistics
 import subprocess
 import sys
@@ -100,17 +102,20 @@ def yardstick_spans(copies: int, timeout: float = 60.0) -> list[tuple[float, flo
         )
         for _ in range(copies)
     ]
+    deadline = time.monotonic() + timeout
     try:
         for run in runs:
-            if run.stdout.readline() != 'ready\n':
-                raise RuntimeError(
-                    f'the yardstick loop {end_cause(run.wait(timeout))} before it started'
-                )
+            started, _, _ = select.select([run.stdout], [], [], timeout)
+            line = run.stdout.readline() if started else ''
+            if line != 'ready\n':
+                run.kill()
+                cause = 'did not start' if run.wait() == -signal.SIGKILL else end_cause(run.wait())
+                raise RuntimeError(f'the yardstick loop {cause} (said {line!r})')
         for run in runs:
             with contextlib.suppress(BrokenPipeError):  # one gone already: its end says how
                 run.stdin.write('\n')
                 run.stdin.flush()
-        outs = [run.communicate(timeout=timeout)[0] for run in runs]
+        outs = [run.communicate(timeout=max(0.0, deadline - time.monotonic()))[0] for run in runs]
     except subprocess.TimeoutExpired:
         raise RuntimeError(f'the yardstick loop did not end in {timeout:g} s') from None
     finally:
@@ -118,6 +123,9 @@ def yardstick_spans(copies: int, timeout: float = 60.0) -> list[tuple[float, flo
             if run.poll() is None:
                 run.kill()
                 run.wait()
+            for pipe in (run.stdin, run.stdout):
+                with contextlib.suppress(OSError):
+                    pipe.close()
     spans = []
     for run, out in zip(runs, outs, strict=True):
         if run.returncode != 0:
@@ -238,7 +246,7 @@ def main(argv=None) -> int:
     parser.add_argument(
         '--repeats',
         type=int,
-        default=3,
+        default=DEFAULT_REPEATS,
         help='runs of each configuration; each is reported by its median (default 3)',
     )
     parser.add_argument(
@@ -288,6 +296,7 @@ def main(argv=None) -> int:
 
 #: Simulated seconds of the scaling runs of more robots than the paper's game.
 SCALING_SIM_S = {100: 10.0, 456: 3.0}
+DEFAULT_REPEATS = 3
 
 
 class PeakMemory:
@@ -498,64 +507,104 @@ def spread(values) -> str:
     return f' ({min(values):.2f}-{max(values):.2f})' if len(values) > 1 else ''
 
 
-def _scaling_value(results: dict, robots: int, mode: str, processes: int, key: str):
-    """key of the scaling run of that configuration (None: the bench did not run it)."""
+def _default_run(results: dict, paper, robots: int, mode: str, processes: int):
+    """The scaling run of that configuration if the bench played it as by default (the whole
+    paper game at its robot count, SCALING_SIM_S at 100 and 456 robots), else None."""
+    sim_s = SCALING_SIM_S.get(robots, paper.duration)
     for run in results['scaling']:
         if (run['robots'], run['mode'], run['processes']) == (robots, mode, processes):
-            return run[key]
+            return run if run['sim_s'] >= sim_s - paper.dt else None
     return None
 
 
-def _largest_bag(results: dict):
-    bags = [r['bag_bytes_per_robot_step'] for r in results['scaling']]
-    return max((b for b in bags if b is not None), default=None)
+def _whole_paper_game(results: dict, paper) -> bool:
+    game = results['paper_game']
+    return game['robots'] == paper.n_robots and game['sim_s'] >= paper.duration - paper.dt
 
 
-#: The speed targets (issue 9), each judged on a bench's results: (what is measured, its value
-#: in the results or None where this bench did not measure it, '>=' or '<=', the bound). Not
-#: here: an 80 s game of 456 robots through the graph completing (about 6 to 11 minutes alone).
+def _value(entry, key: str):
+    return None if entry is None else entry[key]
+
+
+def _default_runs(results: dict, paper) -> list:
+    """Every run of the default bench's scaling series (None for those it did not play so)."""
+    return [
+        _default_run(results, paper, n, mode, processes)
+        for n in (paper.n_robots, 100, 456)
+        for mode, processes in (('graph', 1), ('graph', 2), ('engine', 1))
+    ]
+
+
+def _largest_bag(results: dict, paper):
+    runs = _default_runs(results, paper)
+    if None in runs:
+        return None  # "at every N"
+    return max(r['bag_bytes_per_robot_step'] for r in runs if r['mode'] == 'graph')
+
+
+#: The speed targets (issue 9): (what is measured, its value in the results of a bench and the
+#: default scenario, '>=' or '<=', the bound). A value is None, "not measured", unless the bench
+#: played it as the default bench does: the whole paper game; 100 and 456 robots for their
+#: SCALING_SIM_S; the whole bench with the default series and --repeats. Not here: an 80 s game
+#: of 456 robots through the graph completing (about 6 to 11 minutes by itself).
 TARGETS = (
     (
         'paper game, graph, 1 process, recorded: real-time factor',
-        lambda r: r['paper_game']['rtf'],
+        lambda r, paper: _value(r['paper_game'] if _whole_paper_game(r, paper) else None, 'rtf'),
         '>=',
         5.0,
     ),
-    ("the paper game's rate over the floor's", lambda r: r['floor']['paper_to_floor'], '>=', 0.5),
     (
-        'engine act p50 at 22 robots, us',
-        lambda r: _scaling_value(r, 22, 'engine', 1, 'act_us_p50'),
+        "the paper game's rate over the floor's",
+        lambda r, paper: r['floor']['paper_to_floor'] if _whole_paper_game(r, paper) else None,
+        '>=',
+        0.5,
+    ),
+    (
+        'engine act p50 on the paper game, us',
+        lambda r, paper: r['engine']['act_us_p50'] if _whole_paper_game(r, paper) else None,
         '<=',
         25.0,
     ),
     (
-        'engine act p50 at 456 robots, us',
-        lambda r: _scaling_value(r, 456, 'engine', 1, 'act_us_p50'),
+        'engine act p50 at 456 robots (first 3 s), us',
+        lambda r, paper: _value(_default_run(r, paper, 456, 'engine', 1), 'act_us_p50'),
         '<=',
         40.0,
     ),
     (
-        'engine real-time factor at 456 robots',
-        lambda r: _scaling_value(r, 456, 'engine', 1, 'rtf'),
+        'engine real-time factor at 456 robots (first 3 s)',
+        lambda r, paper: _value(_default_run(r, paper, 456, 'engine', 1), 'rtf'),
         '>=',
         1.0,
     ),
     (
-        '100 robots, graph, 2 processes: real-time factor',
-        lambda r: _scaling_value(r, 100, 'graph', 2, 'rtf'),
+        '100 robots, graph, 2 processes (first 10 s): real-time factor',
+        lambda r, paper: _value(_default_run(r, paper, 100, 'graph', 2), 'rtf'),
         '>=',
         1.0,
     ),
-    ('bag bytes per robot-step, largest of the runs', _largest_bag, '<=', 250.0),
-    ('the whole bench, s', lambda r: r['wall_s'], '<=', 900.0),
+    ('bag bytes per robot-step, largest of the graph runs', _largest_bag, '<=', 250.0),
+    (
+        'the whole bench, s',
+        lambda r, paper: (
+            r['wall_s']
+            if r['repeats'] == DEFAULT_REPEATS and None not in _default_runs(r, paper)
+            else None
+        ),
+        '<=',
+        900.0,
+    ),
 )
 
 
-def target_verdicts(results: dict) -> list[dict]:
-    """[{'target', 'value', 'reached'}] of every TARGETS entry (reached None: not measured)."""
+def target_verdicts(results: dict, paper=None) -> list[dict]:
+    """[{'target', 'value', 'reached'}] of every TARGETS entry (value and reached None: not
+    measured); paper: the default scenario (load_scenario() if None)."""
+    paper = load_scenario() if paper is None else paper
     verdicts = []
     for what, value_of, relation, bound in TARGETS:
-        value = value_of(results)
+        value = value_of(results, paper)
         if value is None:
             reached = None
         else:
