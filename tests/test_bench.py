@@ -87,8 +87,7 @@ def default_bench_results(**changes):
         'engine': dict(act_us_p50=25.0),
         'scaling': runs,
     }
-    for key, value in changes.items():
-        results[key] = value
+    results.update(changes)
     return results
 
 

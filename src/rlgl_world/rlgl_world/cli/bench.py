@@ -108,8 +108,9 @@ def yardstick_spans(copies: int, timeout: float = 60.0) -> list[tuple[float, flo
             started, _, _ = select.select([run.stdout], [], [], timeout)
             line = run.stdout.readline() if started else ''
             if line != 'ready\n':
-                run.kill()
-                cause = 'did not start' if run.wait() == -signal.SIGKILL else end_cause(run.wait())
+                run.kill()  # none if it ended already: then its end says how
+                code = run.wait()
+                cause = 'did not start' if code == -signal.SIGKILL else end_cause(code)
                 raise RuntimeError(f'the yardstick loop {cause} (said {line!r})')
         for run in runs:
             with contextlib.suppress(BrokenPipeError):  # one gone already: its end says how
@@ -550,7 +551,7 @@ def _largest_bag(results: dict, paper):
 TARGETS = (
     (
         'paper game, graph, 1 process, recorded: real-time factor',
-        lambda r, paper: _value(r['paper_game'] if _whole_paper_game(r, paper) else None, 'rtf'),
+        lambda r, paper: r['paper_game']['rtf'] if _whole_paper_game(r, paper) else None,
         '>=',
         5.0,
     ),
