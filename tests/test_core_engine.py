@@ -1,3 +1,4 @@
+import time
 from pathlib import Path
 
 import numpy as np
@@ -263,3 +264,21 @@ def test_the_pairs_an_act_reports_are_neighbours_with_their_barrier_values(barri
             assert h == pytest.approx(expected, rel=1e-12, abs=1e-12), (s, rid, j_id)
         reported += len(pair_ids)
     assert reported > 100  # the game brings robots close enough for pair rows to bind
+
+
+def test_the_engines_wall_time_is_its_steps_as_the_graphs_is(monkeypatch):
+    """The real-time factor of the engine and of the node graph are both over the steps: the
+    engine's making of its players is not in wall_time, as the graph's making of its nodes is
+    not in GameReport.wall."""
+    from rlgl_world.core import engine
+
+    class SlowToMake(engine.Player):
+        def __init__(self, *args, **kwargs):
+            time.sleep(0.25)
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(engine, 'Player', SlowToMake)
+    start = time.perf_counter()
+    game = run_game(load_scenario(robots=2, duration=1.0), max_steps=3)
+    assert time.perf_counter() - start >= 0.5  # both players were made, slowly
+    assert 0 < game.wall_time < 0.25

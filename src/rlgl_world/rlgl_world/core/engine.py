@@ -126,13 +126,14 @@ def run_game(
     on_act=None,
     faults: dict | None = None,
 ) -> Trajectory:
-    """Play a whole game in-process (no ROS); its Trajectory, with the wall time it took.
+    """Play a whole game in-process (no ROS); its Trajectory, with the wall time its steps took
+    (``wall_time``: from the first step to the end, its set-up excluded, as the node graph's
+    ``GameReport.wall`` excludes making and connecting its nodes).
 
     on_act(step, robot_id, ControlResult), if given, sees every act as it happens: all that a
     player's Command reports. faults {step: {robot id: reason}}: players that fail at that step
     (as a silent player does in the node graph), handed to ``World.step``.
     """
-    wall0 = time.perf_counter()
     world = World(scenario)
     players = [
         Player(pp, scenario.schedule, qp_settings=qp_settings) for pp in scenario.player_params()
@@ -143,6 +144,7 @@ def run_game(
     traj = Trajectory.empty(scenario, ids, [r.speed_limit for r in scenario.robots()], S + 1)
     u = np.zeros((N, 2))
     s = 0
+    wall0 = time.perf_counter()
     while True:
         P, V, st = world.positions, world.velocities, world.status
         traj.t[s], traj.positions[s], traj.velocities[s], traj.status[s] = world.t, P, V, st

@@ -31,8 +31,8 @@ class Trajectory:
     verdicts: every Verdict in order. complete: False for a bag that was cut off or damaged,
     notes: then what its reader found (no metadata.yaml, where the file ends or is damaged).
     source: the bag's path, or 'engine'. lights: the doll's lights a bag recorded, as dicts
-    (t, state, phase, phase_start, next_change). wall_time: seconds the engine took (None for
-    a bag)."""
+    (t, state, phase, phase_start, next_change). wall_time: seconds the engine's steps took, set-up
+    excluded (None for a bag)."""
 
     scenario: Scenario
     ids: np.ndarray
