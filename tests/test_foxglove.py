@@ -44,11 +44,24 @@ def light(state, seconds):
     return message
 
 
-def assert_refused(port):
-    """Nobody accepts on port. A reset counts as a refusal: the suite's other workers bind ports
-    of their own, and the kernel may give one the port just freed (seen once in CI)."""
-    with pytest.raises((ConnectionRefusedError, ConnectionResetError)):
-        socket.create_connection(('127.0.0.1', port), timeout=5).close()
+def session_processes(session: int) -> list[int]:
+    """The processes of a session (a started command's, see start)."""
+    found = []
+    for pid in filter(str.isdigit, os.listdir('/proc')):
+        with contextlib.suppress(OSError):  # a process that ended meanwhile
+            with open(f'/proc/{pid}/stat') as status:
+                stat = status.read()
+            if int(stat[stat.rindex(')') + 2 :].split()[3]) == session:
+                found.append(int(pid))
+    return found
+
+
+def assert_ended_with_its_server(process):
+    """Nothing of an ended command's session is left, so nothing of it listens on a port any
+    more. Checked in /proc, not by connecting to the server's port: the suite's other workers
+    bind ports of their own, and the kernel may give one the port just freed (a connection was
+    reset so once in CI)."""
+    assert session_processes(process.pid) == []
 
 
 def listening_here(port: int) -> bool:
@@ -188,6 +201,7 @@ def start(args):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        start_new_session=True,  # its session: what it leaves behind is found by session id
     )
     LAUNCHED.append(process)
     lines, found = [], []
@@ -258,7 +272,7 @@ def test_a_running_game_is_served_live_and_the_server_ends_with_it(tmp_path):
         assert not client.read_until(lambda c: False, 60) and client.closed
     stdout = finish(process)
     assert 'game over at t = 6.00 s' in stdout
-    assert_refused(port)
+    assert_ended_with_its_server(process)
 
 
 def test_a_replayed_bag_is_served(tmp_path):
@@ -293,7 +307,7 @@ def test_a_replayed_bag_is_served(tmp_path):
         assert [s.step for s in stats] == list(range(stats[0].step, stats[0].step + len(stats)))
         assert all(s.playing == 2 and math.isfinite(s.min_h2) for s in stats)
     assert 'replayed' in finish(process)
-    assert_refused(port)
+    assert_ended_with_its_server(process)
 
 
 def test_a_busy_port_refuses_the_game_before_anything_is_recorded(tmp_path):
