@@ -286,6 +286,28 @@ def test_direct_osqp_calls_give_the_public_api_answers(monkeypatch):
     assert len(made) >= 2  # more than one layout was used
 
 
+def test_solvers_sharing_a_problem_pattern_answer_as_if_alone():
+    """Every solver of one size is set up from one shared, read-only pattern (qp._pattern):
+    players with different accel limits, solving in turn, get the answers each gets alone, bit
+    for bit, warm starts included."""
+    rng = np.random.default_rng(11)
+    limits = (0.25, 0.35, 0.5)
+    problems = {U: [random_instance(rng, U, 6) for _ in range(60)] for U in limits}
+
+    def answers(U, solver):
+        return [solver.solve(un, a, b) for un, a, b in problems[U]]
+
+    alone = {U: answers(U, SafetyQP(U, 8, shortcut_nominal=False)) for U in limits}
+    together = {U: SafetyQP(U, 8, shortcut_nominal=False) for U in limits}
+    for k in range(60):
+        for U, solver in together.items():
+            un, a, b = problems[U][k]
+            r, expected = solver.solve(un, a, b), alone[U][k]
+            assert r.u.tobytes() == expected.u.tobytes()
+            assert (r.status, r.iterations) == (expected.status, expected.iterations)
+    assert not qp_module._pattern(2, qp_module.DEFAULT_WEIGHTS)[1].data.flags.writeable
+
+
 # ------------------------------------------------------------------ policy 'minimax' (braking)
 def test_exact_2d_solver_against_the_kkt_enumeration():
     """qp.exact_qp (the braking family's exact stage) against this file's independent KKT

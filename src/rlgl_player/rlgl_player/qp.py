@@ -92,6 +92,7 @@ measurement, differs).
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 from enum import IntEnum
@@ -391,6 +392,37 @@ class RowBuffers:
         )
 
 
+@functools.cache
+def _pattern(cap: int, weights: tuple) -> tuple:
+    """(group, A, P) of a problem with room for ``cap`` collision rows (see ``_Layout``), made
+    once per size and shared read-only by every player's solver of that size: scipy's sparse
+    constructors cost about 0.5 ms a problem, and each of 456 players sets up a few."""
+    C = 4 + cap  # constraint rows before the box
+    group = np.full(C, GROUP_COLLISION)
+    group[0:2] = GROUP_PLAYGROUND
+    group[2:4] = GROUP_VELOCITY
+    # --- constraint matrix pattern (CSC, column by column) ---
+    # col 0 (u_x): rows 0..C-1 and box row C; col 1 (u_y): rows 0..C-1 and C+1;
+    # col 2+g (slack g): its group's rows and slack bound row C+2+g.
+    rows, cols, vals = [], [], []
+    for c in (0, 1):
+        rows += list(range(C)) + [C + c]
+        cols += [c] * (C + 1)
+        vals += [1.0] * (C + 1)  # placeholders (non-zero so no entry is dropped)
+    for g in range(3):
+        rr = list(np.flatnonzero(group == g)) + [C + 2 + g]
+        rows += rr
+        cols += [2 + g] * len(rr)
+        vals += [-1.0] * (len(rr) - 1) + [1.0]
+    A = sp.csc_matrix((vals, (rows, cols)), shape=(C + 5, 5))
+    A.sort_indices()
+    assert A.nnz == len(vals)
+    P = sp.csc_matrix(sp.diags(np.concatenate([[1.0, 1.0], np.asarray(weights, float)])))
+    for array in (group, A.data, A.indices, A.indptr, P.data, P.indices, P.indptr):
+        array.flags.writeable = False
+    return group, A, P
+
+
 class _Layout:
     """One OSQP problem of eq:QP with room for ``cap`` collision rows: rows 0-3 the own rows
     (playground x/y, velocity x/y), 4 .. 4+cap-1 the collision rows, then the two box rows and
@@ -398,32 +430,13 @@ class _Layout:
     bound, so it takes no part in ADMM (its dual stays 0)."""
 
     def __init__(self, cap: int, accel_limit: float, weights, settings: dict):
-        C = 4 + cap  # constraint rows before the box
-        group = np.full(C, GROUP_COLLISION)
-        group[0:2] = GROUP_PLAYGROUND
-        group[2:4] = GROUP_VELOCITY
+        group, A, P = _pattern(cap, tuple(weights))
         self.group = group
-        # --- constraint matrix pattern (CSC, column by column) ---
-        # col 0 (u_x): rows 0..C-1 and box row C; col 1 (u_y): rows 0..C-1 and C+1;
-        # col 2+g (slack g): its group's rows and slack bound row C+2+g.
-        rows, cols, vals = [], [], []
-        for c in (0, 1):
-            rows += list(range(C)) + [C + c]
-            cols += [c] * (C + 1)
-            vals += [1.0] * (C + 1)  # placeholders (non-zero so no entry is dropped)
-        for g in range(3):
-            rr = list(np.flatnonzero(group == g)) + [C + 2 + g]
-            rows += rr
-            cols += [2 + g] * len(rr)
-            vals += [-1.0] * (len(rr) - 1) + [1.0]
-        A = sp.csc_matrix((vals, (rows, cols)), shape=(C + 5, 5))
-        A.sort_indices()
-        assert A.nnz == len(vals)
+        C = len(group)
         # A's values; place_rows writes the u columns each solve (column 0 holds rows 0..C-1,
         # then its box row; column 1 the same from C + 1), the rest never changes
         self.A_data = A.data.copy()
         self.uy0 = C + 1
-        P = sp.csc_matrix(sp.diags(np.concatenate([[1.0, 1.0], np.asarray(weights, float)])))
         self.q = np.zeros(5)
         lower = np.full(C + 5, -_INF)
         lower[C : C + 2] = -accel_limit
