@@ -277,8 +277,12 @@ def test_the_engines_wall_time_is_its_steps_as_the_graphs_is(monkeypatch):
             time.sleep(0.25)
             super().__init__(*args, **kwargs)
 
+        def act(self, *args):
+            time.sleep(0.02)
+            return super().act(*args)
+
     monkeypatch.setattr(engine, 'Player', SlowToMake)
     start = time.perf_counter()
     game = run_game(load_scenario(robots=2, duration=1.0), max_steps=3)
-    assert time.perf_counter() - start >= 0.5  # both players were made, slowly
-    assert 0 < game.wall_time < 0.25
+    assert time.perf_counter() - start >= 0.5 + 0.12  # both players were made, slowly
+    assert 0.12 <= game.wall_time < 0.12 + 0.25  # 3 steps of 2 acts of 0.02 s, no making

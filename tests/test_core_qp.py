@@ -286,18 +286,21 @@ def test_direct_osqp_calls_give_the_public_api_answers(monkeypatch):
     assert len(made) >= 2  # more than one layout was used
 
 
-def test_solvers_sharing_a_problem_pattern_answer_as_if_alone():
+def test_solvers_sharing_a_problem_pattern_answer_as_if_alone(monkeypatch):
     """Every solver of one size is set up from one shared, read-only pattern (qp._pattern):
-    players with different accel limits, solving in turn, get the answers each gets alone, bit
-    for bit, warm starts included."""
+    players with different accel limits, solving in turn, get the answers each gets from a
+    pattern of its own, bit for bit, warm starts included; and nothing, not even osqp's public
+    update of a solver's matrix, changes the shared pattern."""
     rng = np.random.default_rng(11)
     limits = (0.25, 0.35, 0.5)
     problems = {U: [random_instance(rng, U, 6) for _ in range(60)] for U in limits}
 
-    def answers(U, solver):
-        return [solver.solve(un, a, b) for un, a, b in problems[U]]
-
-    alone = {U: answers(U, SafetyQP(U, 8, shortcut_nominal=False)) for U in limits}
+    with monkeypatch.context() as patched:  # each solver from a pattern made for it alone
+        patched.setattr(qp_module, '_pattern', qp_module._pattern.__wrapped__)
+        alone = {}
+        for U in limits:
+            solver = SafetyQP(U, 8, shortcut_nominal=False)
+            alone[U] = [solver.solve(un, a, b) for un, a, b in problems[U]]
     together = {U: SafetyQP(U, 8, shortcut_nominal=False) for U in limits}
     for k in range(60):
         for U, solver in together.items():
@@ -305,7 +308,18 @@ def test_solvers_sharing_a_problem_pattern_answer_as_if_alone():
             r, expected = solver.solve(un, a, b), alone[U][k]
             assert r.u.tobytes() == expected.u.tobytes()
             assert (r.status, r.iterations) == (expected.status, expected.iterations)
-    assert not qp_module._pattern(2, qp_module.DEFAULT_WEIGHTS)[1].data.flags.writeable
+    caps = set().union(*(solver._layouts for solver in together.values()))
+    assert len(caps) >= 2
+    for cap in caps:
+        shared = qp_module._pattern(cap, qp_module.DEFAULT_WEIGHTS)[1]
+        data = shared.data
+        layout = together[0.25]._layouts.get(cap) or qp_module._Layout(
+            cap, 0.25, qp_module.DEFAULT_WEIGHTS, dict(qp_module.DEFAULT_SETTINGS)
+        )
+        layout.osqp.update(Ax=np.full_like(layout.A_data, 0.5))  # osqp's own public update
+        fresh = qp_module._pattern.__wrapped__(cap, qp_module.DEFAULT_WEIGHTS)[1]
+        assert shared.data is data and not data.flags.writeable
+        assert np.array_equal(data, fresh.data)
 
 
 # ------------------------------------------------------------------ policy 'minimax' (braking)

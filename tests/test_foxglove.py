@@ -7,6 +7,7 @@ import contextlib
 import math
 import os
 import re
+import signal
 import socket
 import subprocess
 import sys
@@ -32,6 +33,9 @@ def no_process_outlives_its_test():
     yield
     while LAUNCHED:
         process = LAUNCHED.pop()
+        if session_processes(process.pid):  # its whole session: the bag writer too
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(process.pid, signal.SIGKILL)
         if process.poll() is None:
             process.kill()
             process.communicate()
@@ -219,6 +223,7 @@ def start(args):
     while not found:
         assert process.poll() is None and time.monotonic() < deadline, ''.join(lines)
         time.sleep(0.05)
+    assert process.pid in session_processes(process.pid)  # what assert_ended_with_its_server reads
     process.stderr_lines, process.stderr_reader = lines, reader
     return process, *found[0]
 

@@ -92,6 +92,7 @@ measurement, differs).
 
 from __future__ import annotations
 
+import copy
 import functools
 import time
 from dataclasses import dataclass
@@ -445,7 +446,9 @@ class _Layout:
         self.upper[C : C + 2] = accel_limit
         self.upper[C + 2 :] = 0.0
         self.osqp = osqp.OSQP(algebra='builtin')  # named: probing for others costs 0.1 ms
-        self.osqp.setup(P, self.q, A, lower, self.upper, **settings)
+        # shallow copies: osqp keeps the matrices it is given, and its public update(Ax=...)
+        # rebinds their values (the shared arrays stay the pattern's)
+        self.osqp.setup(copy.copy(P), self.q, copy.copy(A), lower, self.upper, **settings)
         # osqp.OSQP's update() and solve() add about 20 us of Python a call (a derivative cache,
         # an info namespace of every field): its extension solver is called directly, with the
         # same C calls (bounds are <= OSQP_INFTY already; tests/test_core_qp.py checks that the

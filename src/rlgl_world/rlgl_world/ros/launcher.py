@@ -390,6 +390,7 @@ class Game:
                 worker.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 worker.kill()
+                worker.wait()  # reaped: no zombie left for the rest of the launcher's life
         for node in self.nodes:
             node.destroy_node()
         self.executor.shutdown()
