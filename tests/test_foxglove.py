@@ -33,11 +33,9 @@ def no_process_outlives_its_test():
     yield
     while LAUNCHED:
         process = LAUNCHED.pop()
-        if session_processes(process.pid):  # its whole session: the bag writer too
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(process.pid, signal.SIGKILL)
-        if process.poll() is None:
-            process.kill()
+        with contextlib.suppress(ProcessLookupError):  # its whole group: the bag writer too
+            os.killpg(process.pid, signal.SIGKILL)
+        if process.returncode is None:  # not waited for by its test: reaped, pipes closed
             process.communicate()
 
 
