@@ -492,3 +492,31 @@ def test_worker_processes_end_when_the_launcher_is_killed(tmp_path):
     while any(alive(pid) for pid in workers):
         assert time.monotonic() < deadline, f'worker processes {workers} outlived their launcher'
         time.sleep(0.2)
+
+
+def test_players_in_every_process_offer_only_the_game_endpoints(tmp_path):
+    """Endpoints a player does not need cost Fast DDS matching at every node made or destroyed:
+    a player has no services (neither parameter services nor ~/get_type_description), the world
+    keeps rclpy's get_type_description, and a worker's players are made like the launcher's."""
+    from rlgl_world.core.scenario import Scenario
+    from rlgl_world.ros.launcher import Game
+
+    game = Game(Scenario(n_robots=4, duration=1.0), tmp_path / 'bag', 2, 0.0, 10.0, tmp_path)
+    try:
+        game.connect()
+        probe = game.recorder_node
+        in_worker = {rid for ids in game.workers.values() for rid in ids}
+        assert in_worker and in_worker < {1, 2, 3, 4}
+        for rid in (1, 2, 3, 4):
+            namespace = f'/player_{rid:02d}'
+            assert probe.get_service_names_and_types_by_node('player', namespace) == [], rid
+            published = probe.get_publisher_names_and_types_by_node('player', namespace)
+            assert sorted(name for name, _ in published) == [
+                '/parameter_events',
+                f'{namespace}/cmd',
+                '/rosout',
+            ], rid
+        world_services = probe.get_service_names_and_types_by_node('world', '/')
+        assert '/world/get_type_description' in [name for name, _ in world_services]
+    finally:
+        game.close()

@@ -87,10 +87,18 @@ def parameters_file(
 
 
 def player_sections(scenario: Scenario, game_id: int, robot_ids=None) -> dict:
-    """The players' part of parameters_file: every player, or those of robot_ids."""
+    """The players' part of parameters_file: every player, or those of robot_ids.
+
+    Players start no ~/get_type_description service (rclpy's, on by default): its two endpoints
+    a player were half of what Fast DDS matches when 456 players' nodes are made and destroyed
+    (25 against 10-17 s for both, measured). The world and the doll keep theirs."""
     return {
         f'{namespace_of(player.robot_id)}/player': {
-            'ros__parameters': {**dataclasses.asdict(player), 'game_id': game_id}
+            'ros__parameters': {
+                **dataclasses.asdict(player),
+                'game_id': game_id,
+                'start_type_description_service': False,
+            }
         }
         for player in scenario.player_params()
         if robot_ids is None or player.robot_id in robot_ids
