@@ -90,8 +90,9 @@ def player_sections(scenario: Scenario, game_id: int, robot_ids=None) -> dict:
     """The players' part of parameters_file: every player, or those of robot_ids.
 
     Players start no ~/get_type_description service (rclpy's, on by default): its two endpoints
-    a player were half of what Fast DDS matches when 456 players' nodes are made and destroyed
-    (25 against 10-17 s for both, measured). The world and the doll keep theirs."""
+    are a quarter of a player's, and Fast DDS matches every endpoint made or destroyed against
+    the others (making, connecting and destroying 456 players: 32 against 25 s, measured). The
+    world and the doll keep theirs."""
     return {
         f'{namespace_of(player.robot_id)}/player': {
             'ros__parameters': {
