@@ -1,7 +1,10 @@
 import os
 
+import fastdds_shm
 import pytest
 from hypothesis import HealthCheck, settings
+
+_FASTDDS_FILES_BEFORE = pytest.StashKey[set]()
 
 # CI: the same examples on every run, so that a failure on a clean clone reproduces anywhere.
 # `./rlgl test --thorough`: ten times the examples, fresh random ones each run, failures kept in
@@ -23,6 +26,20 @@ settings.register_profile(
 )
 PROFILE = os.environ.get('RLGL_TEST_PROFILE', 'ci')
 settings.load_profile(PROFILE)
+
+
+def pytest_sessionstart(session):
+    if not hasattr(session.config, 'workerinput'):  # once, in the process that runs the session
+        session.config.stash[_FASTDDS_FILES_BEFORE] = fastdds_shm.fastdds_files()
+
+
+def pytest_sessionfinish(session):
+    """The suite kills launchers and workers on purpose (SIGKILL): the shared-memory files they
+    leave in /dev/shm are removed, those of processes that still live or were there before
+    the session kept."""
+    before = session.config.stash.get(_FASTDDS_FILES_BEFORE, None)
+    if before is not None:
+        fastdds_shm.remove_abandoned(keep=before)
 
 
 def pytest_report_header(config):
