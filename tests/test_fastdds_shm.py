@@ -4,8 +4,9 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
-from fastdds_shm import fastdds_files, remove_abandoned
+from fastdds_shm import SHM, fastdds_files, remove_abandoned
 
 # A participant that lives until killed: its node and a publisher (Fast DDS's shared-memory
 # transport makes its segment and a port at once).
@@ -28,36 +29,45 @@ def start_participant():
     return process
 
 
-def wait_for_new_files(before: set[str], timeout: float = 10.0) -> set[str]:
+def held_locks(pid: int, timeout: float = 10.0) -> set[str]:
+    """The Fast DDS lock files in /dev/shm that process pid holds flock'ed (by inode, from
+    /proc/locks): its own, whatever other processes make beside it meanwhile. Waits until it
+    holds its segment's."""
     deadline = time.monotonic() + timeout
-    while not (new := fastdds_files() - before):
-        assert time.monotonic() < deadline, 'the participant made no file in /dev/shm'
+    while True:
+        inodes = {
+            int(fields[5].split(':')[2])
+            for fields in (line.split() for line in Path('/proc/locks').read_text().splitlines())
+            if fields[1] == 'FLOCK' and fields[4] == str(pid)
+        }
+        held = {f.name for f in SHM.glob('fastrtps_*') if f.stat().st_ino in inodes}
+        if segments(held):
+            return held
+        assert time.monotonic() < deadline, f'process {pid} holds no Fast DDS segment lock'
         time.sleep(0.05)
-    return new
 
 
-def segments(names) -> set[str]:
-    """The participants' segments among names (not their locks, not the ports)."""
-    return {n for n in names if n.startswith('fastrtps_') and len(n) == len('fastrtps_') + 16}
+def segments(locks) -> set[str]:
+    """The participant segments (not ports) of these lock files."""
+    return {n[:-3] for n in locks if len(n) == len('fastrtps_') + 16 + 3 and n.endswith('_el')}
 
 
 def test_the_files_of_a_killed_participant_are_removed_and_a_living_ones_kept():
     before = fastdds_files()
-    living = start_participant()
+    living, killed = start_participant(), start_participant()
     try:
-        living_segment = segments(wait_for_new_files(before))
-        killed = start_participant()
-        killed_segment = segments(wait_for_new_files(before | living_segment)) - living_segment
-        assert len(living_segment) == len(killed_segment) == 1
+        living_locks, killed_locks = held_locks(living.pid), held_locks(killed.pid)
+        # its segment and the segment's lock (its ports' files Fast DDS itself reuses: another
+        # participant that opens a port nobody holds resets it)
+        killed_files = {f for name in segments(killed_locks) for f in (name, f'{name}_el')}
         killed.send_signal(signal.SIGKILL)
         killed.wait()
-        left = fastdds_files() - before
-        assert killed_segment < left, 'a killed participant leaves its files'
+        assert killed_files <= fastdds_files(), 'a killed participant leaves its files'
 
         removed = set(remove_abandoned(keep=before))
-        assert killed_segment | {f'{name}_el' for name in killed_segment} <= removed <= left
-        assert living_segment <= fastdds_files()
-        assert remove_abandoned(keep=before) == []
+        assert killed_files - before <= removed and not removed & before
+        assert not (killed_files - before) & fastdds_files()
+        assert living_locks | segments(living_locks) <= fastdds_files(), 'a living one keeps them'
     finally:
         living.stdin.close()
         living.wait(timeout=30)
