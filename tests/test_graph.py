@@ -520,3 +520,30 @@ def test_players_in_every_process_offer_only_the_game_endpoints(tmp_path):
         assert '/world/get_type_description' in [name for name, _ in world_services]
     finally:
         game.close()
+
+
+def test_a_game_gets_more_time_to_connect_the_more_robots_it_has(tmp_path, monkeypatch):
+    """play_game once passed the base CONNECT_TIMEOUT (60 s) to every game, so a graph of 456
+    robots had no more time to discover itself than one of 2."""
+    from rlgl_world.ros import launcher
+
+    given = []
+
+    class Connecting:
+        def __init__(self, scenario, *args, **kwargs):
+            self.scenario = scenario
+
+        def connect(self, timeout=None):
+            given.append(
+                launcher.connect_timeout(self.scenario.n_robots) if timeout is None else timeout
+            )
+            raise RuntimeError('connected')
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(launcher, 'Game', Connecting)
+    for robots in (2, 456):
+        with pytest.raises(RuntimeError, match='connected'):
+            launcher.play_game(load_scenario(robots=robots, duration=1.0), tmp_path / f'{robots}')
+    assert given == [launcher.CONNECT_TIMEOUT + 1.0, launcher.CONNECT_TIMEOUT + 228.0]

@@ -42,7 +42,8 @@ from rlgl_world.core.summary import format_summary
 from rlgl_world.ros.spinner import Spinner
 
 # Wall seconds for every node to discover every other one: a base, and more per robot (each
-# adds endpoints that every participant must discover; 456 robots took about 150 s here).
+# adds endpoints that every participant must discover; 456 robots in two processes took 5-6 s
+# here at fde042d, about 150 s with the endpoints players had before).
 CONNECT_TIMEOUT = 60.0
 CONNECT_TIMEOUT_PER_ROBOT = 0.5
 JOIN_TIMEOUT = 120.0  # wall seconds for players on other hosts to join (--join-timeout)
@@ -175,6 +176,12 @@ def end_cause(returncode: int) -> str:
         return f'killed by signal {-returncode}'
 
 
+def connect_timeout(n_robots: int) -> float:
+    """Wall seconds a game of n_robots gets to connect: CONNECT_TIMEOUT and
+    CONNECT_TIMEOUT_PER_ROBOT a robot."""
+    return CONNECT_TIMEOUT + CONNECT_TIMEOUT_PER_ROBOT * n_robots
+
+
 def split_players(ids, processes: int) -> list[list[int]]:
     """Players of process p (p = 0 is the launcher's own, with world, doll and recorder)."""
     return [[int(rid) for rid in ids[p::processes]] for p in range(processes)]
@@ -288,9 +295,9 @@ class Game:
 
     def connect(self, timeout: float | None = None) -> None:
         """Wait for every node of the game, those of remote players included, up to timeout
-        (default: CONNECT_TIMEOUT and CONNECT_TIMEOUT_PER_ROBOT a robot)."""
+        (default: connect_timeout of its robots)."""
         if timeout is None:
-            timeout = CONNECT_TIMEOUT + CONNECT_TIMEOUT_PER_ROBOT * self.scenario.n_robots
+            timeout = connect_timeout(self.scenario.n_robots)
         deadline = time.monotonic() + timeout
         domain = os.environ.get('ROS_DOMAIN_ID', '0')
         if self.remote_players:
@@ -525,7 +532,7 @@ def play_game(
         interrupted, shown = False, None
         wall0 = time.monotonic()
         try:
-            game.connect(join_timeout if remote_players else CONNECT_TIMEOUT)
+            game.connect(join_timeout if remote_players else None)
             wall0 = time.monotonic()
             if progress is not None:
                 shown = progress(scenario.duration)
