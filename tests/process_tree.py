@@ -1,6 +1,7 @@
 """The processes below a process, from /proc: what a test checks is gone once it is stopped."""
 
 import contextlib
+import os
 from pathlib import Path
 
 
@@ -23,9 +24,21 @@ def command_line(pid: int) -> bytes:
         return b''
 
 
-def alive(pid: int) -> bool:
+def _stat(pid: int) -> list[str]:
+    """The fields of /proc/pid/stat after the command's name (state, ppid, pgrp, session, ...);
+    [] for a process that is gone."""
     try:
-        state = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
+        return Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
     except (OSError, IndexError):
-        return False
-    return state != 'Z'  # a zombie has ended
+        return []
+
+
+def alive(pid: int) -> bool:
+    fields = _stat(pid)
+    return bool(fields) and fields[0] != 'Z'  # a zombie has ended
+
+
+def session_processes(session: int) -> list[int]:
+    """The processes of a session (e.g. of a command started with start_new_session=True)."""
+    pids = (int(pid) for pid in os.listdir('/proc') if pid.isdigit())
+    return [pid for pid in pids if _stat(pid)[3:4] == [str(session)]]

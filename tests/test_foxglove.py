@@ -16,6 +16,7 @@ import time
 
 import pytest
 from foxglove_client import FoxgloveClient
+from process_tree import session_processes
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 
@@ -44,18 +45,6 @@ def light(state, seconds):
     message.header.stamp.sec = int(seconds)
     message.header.stamp.nanosec = round((seconds % 1) * 1e9)
     return message
-
-
-def session_processes(session: int) -> list[int]:
-    """The processes of a session (a started command's, see start)."""
-    found = []
-    for pid in filter(str.isdigit, os.listdir('/proc')):
-        with contextlib.suppress(OSError):  # a process that ended meanwhile
-            with open(f'/proc/{pid}/stat') as status:
-                stat = status.read()
-            if int(stat[stat.rindex(')') + 2 :].split()[3]) == session:
-                found.append(int(pid))
-    return found
 
 
 def assert_ended_with_its_server(process):
