@@ -1,5 +1,6 @@
 """The per-state minima of /world/stats (core.summary.StateMinima) against the paper's formulas,
-looped over robots and pairs one by one (tests/references.py)."""
+looped over robots and pairs one by one (tests/references.py), and the summary's compiled pass
+over the pairs (core.summary.pair_minima) against StateBarriers' arrays, bit for bit."""
 
 import math
 
@@ -8,9 +9,18 @@ import references as ref
 from hypothesis import given
 from hypothesis import strategies as st
 
+from rlgl_player import braking
 from rlgl_world.core.referee import Status
 from rlgl_world.core.scenario_file import load_scenario
-from rlgl_world.core.summary import SummaryBuilder
+from rlgl_world.core.summary import (
+    DISTANCE,
+    H2,
+    H4,
+    VIOLATION_TOL,
+    StateBarriers,
+    SummaryBuilder,
+    pair_minima,
+)
 
 SCENARIO = load_scenario(robots=5)
 SPEED_LIMITS = np.array([r.speed_limit for r in SCENARIO.robots()])
@@ -64,3 +74,68 @@ def test_a_chunk_gives_one_minimum_per_state_and_inf_where_there_is_no_pair():
     assert minima.h4[0] == math.inf and math.isfinite(minima.h2[0])
     assert minima.h2[1] == math.inf and math.isfinite(minima.h4[1])
     assert minima.distance[0] == minima.distance[1] == math.dist(P[0][0], P[0][1])
+
+
+# Few distinct coordinates: ties and disks just touching (2 r0 = 0.6 apart) come up often; NaN and
+# inf too.
+coordinate = st.one_of(
+    st.sampled_from([0.0, 0.2, 0.5, 0.6, 0.7, 0.9, 1.2, 2.5, 4.8, math.nan, math.inf]),
+    st.floats(0, 5),
+)
+speed = st.one_of(st.sampled_from([0.0, 0.5, -0.5, math.nan]), st.floats(-2, 2))
+statuses = st.sampled_from([Status.PLAYING, Status.ELIMINATED, Status.FINISHED, Status.FAULT])
+
+
+@st.composite
+def chunks(draw):
+    """(scenario, P, V, status) of C states of N robots."""
+    family = draw(st.sampled_from(['paper', 'braking']))
+    n, c = draw(st.integers(1, 7)), draw(st.integers(1, 3))
+    P = np.array(draw(st.lists(st.tuples(coordinate, coordinate), min_size=n * c, max_size=n * c)))
+    V = np.array(draw(st.lists(st.tuples(speed, speed), min_size=n * c, max_size=n * c)))
+    status = np.array(draw(st.lists(statuses, min_size=n * c, max_size=n * c)), dtype=np.int8)
+    sc = load_scenario(robots=n, barrier=family)
+    return sc, P.reshape(c, n, 2), V.reshape(c, n, 2), status.reshape(c, n)
+
+
+def per_state(values, finite=False):
+    values = values.reshape(len(values), -1)
+    if finite:
+        values = np.where(np.isfinite(values), values, np.inf)
+    return np.fmin.reduce(values, axis=1, initial=np.inf)
+
+
+@ref.examples(300)
+@given(chunks())
+def test_the_pairs_compiled_pass_is_state_barriers_bit_for_bit(chunk):
+    sc, P, V, status = chunk
+    ids = np.array([r.robot_id for r in sc.robots()])
+    accel = np.array([r.accel_limit for r in sc.robots()])
+    speed_limits = np.array([r.speed_limit for r in sc.robots()])
+    with np.errstate(invalid='ignore'):  # inf - inf: NaN, as the kernel makes it too
+        b = StateBarriers(sc, ids, speed_limits, accel, P, V, status)
+    lowest, finite, below, close, ever_close = pair_minima(
+        sc.barrier == 'braking',
+        ids.astype(np.int64),
+        np.ascontiguousarray(P[..., 0]),
+        np.ascontiguousarray(P[..., 1]),
+        np.ascontiguousarray(V[..., 0]),
+        np.ascontiguousarray(V[..., 1]),
+        accel,
+        ~b.out,
+        status == Status.ELIMINATED,
+        sc.d0,
+        sc.collision_distance,
+        sc.radius,
+        sc.kappa_low,
+        braking.DIRECTIONS,
+    )
+    upper = np.triu(np.ones(P.shape[1:2] * 2, dtype=bool), 1)
+    for row, values in ((H2, b.h2), (H4, b.h4), (DISTANCE, b.distance)):
+        np.testing.assert_array_equal(lowest[row], per_state(values))
+        np.testing.assert_array_equal(finite[row], per_state(values, finite=True))
+    for row, values in ((H2, b.h2), (H4, b.h4)):
+        np.testing.assert_array_equal(below[row], (values < -VIOLATION_TOL).any(axis=(1, 2)))
+    overlapping = (b.distance < 2 * sc.radius) & upper
+    np.testing.assert_array_equal(close, overlapping.sum(axis=(1, 2)))
+    np.testing.assert_array_equal(ever_close, overlapping.any(axis=0))

@@ -26,7 +26,8 @@ In short, with ``z`` an approach speed along one axis and ``D`` the braking dist
 ``step_rows`` writes every row of one player's QP into ``qp.SafetyQP``'s row buffers (slots
 0-1 walls, 2-3 velocity, 4 + k the k-th other robot, the last 4 the guards) and prepares them
 with ``qp.prepare_rows``. ``crowd_barriers`` recomputes the barrier values of whole games for the
-analysis, with the same kernels.
+analysis, with the same kernels; the summary's pass over the pairs takes its two pieces,
+``crowd_walls`` and ``crowd_pair``.
 """
 
 from __future__ import annotations
@@ -65,6 +66,8 @@ __all__ = [
     'pair_row',
     'wall_axis',
     'step_rows',
+    'crowd_walls',
+    'crowd_pair',
     'crowd_barriers',
     'guarded',
     'backup_braking',
@@ -584,6 +587,49 @@ def backup_braking(vx, vy, accel_limit, low_x, high_x, low_y, high_y):
 
 # ------------------------------------------------------------------------------- analysis
 @njit(cache=True)
+def crowd_walls(x, y, vx, vy, accel_limits, acts, width, length, radius, kappa_low, beta):
+    """The braking family's wall barrier (B8) of C states of N robots, as the players compute it:
+    ``(C, N, 2)``, per robot that acts the smaller of its two walls' barriers per axis, NaN for
+    the others (``x, y, vx, vy, acts`` (C, N))."""
+    C, N = x.shape
+    walls = np.full((C, N, 2), np.nan)
+    margin = PLAYGROUND_MARGIN * radius
+    for s in range(C):
+        for i in range(N):
+            if not acts[s, i]:
+                continue
+            for m in range(2):
+                p = x[s, i] if m == 0 else y[s, i]
+                v = vx[s, i] if m == 0 else vy[s, i]
+                size = width if m == 0 else length
+                walls[s, i, m] = min(
+                    (p - margin) - braking_distance(-v, accel_limits[i], kappa_low, beta),
+                    (size - margin - p) - braking_distance(v, accel_limits[i], kappa_low, beta),
+                )
+    return walls
+
+
+@njit(cache=True)
+def crowd_pair(s, i, j, ids, x, y, vx, vy, accel_limits, acts, dead, ds, kappa_low, beta, grid):
+    """The pair barrier H of (B3) from robot i, which acts, to robot j at state s, as the players
+    compute it: the smaller id first between two that act, the partner that does not cooperate
+    second (a dead one with v = 0)."""
+    vjx = 0.0 if dead[s, j] else vx[s, j]
+    vjy = 0.0 if dead[s, j] else vy[s, j]
+    if not acts[s, j] or ids[i] < ids[j]:
+        h, _ = pair_barrier(
+            x[s, i], y[s, i], vx[s, i], vy[s, i], accel_limits[i],
+            x[s, j], y[s, j], vjx, vjy, accel_limits[j], ds, kappa_low, beta, grid,
+        )  # fmt: skip
+    else:
+        h, _ = pair_barrier(
+            x[s, j], y[s, j], vjx, vjy, accel_limits[j],
+            x[s, i], y[s, i], vx[s, i], vy[s, i], accel_limits[i], ds, kappa_low, beta, grid,
+        )  # fmt: skip
+    return h
+
+
+@njit(cache=True)
 def crowd_barriers(
     ids,
     x,
@@ -604,43 +650,22 @@ def crowd_barriers(
     """The braking family's barrier values of C states of N robots, as the players compute them:
     ``x, y, vx, vy`` (C, N), ``acts`` (C, N) the robots that play (PLAYING or FINISHED), ``dead``
     (C, N) the ELIMINATED ones (static: v = 0); the others acting on none are FAULT (moving, do not
-    cooperate). Returns ``(walls (C, N, 2), pairs (C, N, N))``: per robot that acts the smaller
-    wall barrier (B8) per axis, NaN for the others; ``pairs[s, i, j]`` the pair barrier H of (B3)
-    for i that acts (canonical order: the smaller id first between two that act, the partner that
-    does not cooperate second), NaN where i does not act and on the diagonal."""
+    cooperate). Returns ``(walls (C, N, 2), pairs (C, N, N))``: ``crowd_walls``, and
+    ``pairs[s, i, j]`` the pair barrier ``crowd_pair`` for i that acts, NaN where i does not act
+    and on the diagonal."""
     C, N = x.shape
-    walls = np.full((C, N, 2), np.nan)
+    walls = crowd_walls(x, y, vx, vy, accel_limits, acts, width, length, radius, kappa_low, beta)
     pairs = np.full((C, N, N), np.nan)
     for s in range(C):
         for i in range(N):
             if not acts[s, i]:
                 continue
-            for m in range(2):
-                p = x[s, i] if m == 0 else y[s, i]
-                v = vx[s, i] if m == 0 else vy[s, i]
-                size = width if m == 0 else length
-                margin = PLAYGROUND_MARGIN * radius
-                walls[s, i, m] = min(
-                    (p - margin) - braking_distance(-v, accel_limits[i], kappa_low, beta),
-                    (size - margin - p) - braking_distance(v, accel_limits[i], kappa_low, beta),
-                )
             for j in range(N):
-                if j == i:
-                    continue
-                vjx = 0.0 if dead[s, j] else vx[s, j]
-                vjy = 0.0 if dead[s, j] else vy[s, j]
-                if not acts[s, j] or ids[i] < ids[j]:
-                    h, _ = pair_barrier(
-                        x[s, i], y[s, i], vx[s, i], vy[s, i], accel_limits[i],
-                        x[s, j], y[s, j], vjx, vjy, accel_limits[j], ds, kappa_low, beta, grid,
+                if j != i:
+                    pairs[s, i, j] = crowd_pair(
+                        s, i, j, ids, x, y, vx, vy, accel_limits, acts, dead, ds, kappa_low,
+                        beta, grid,
                     )  # fmt: skip
-                else:
-                    h, _ = pair_barrier(
-                        x[s, j], y[s, j], vjx, vjy, accel_limits[j],
-                        x[s, i], y[s, i], vx[s, i], vy[s, i], accel_limits[i],
-                        ds, kappa_low, beta, grid,
-                    )  # fmt: skip
-                pairs[s, i, j] = h
     return walls, pairs
 
 

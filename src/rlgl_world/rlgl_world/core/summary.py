@@ -5,7 +5,9 @@ Everything is recomputed from the ground truth (positions, velocities, status of
 and the scenario (r0, d0, L_x, L_y, V_i, gammas); of the players' commands only the QP outcomes
 are used. ``SummaryBuilder`` takes states in order, a chunk at a time (the world node feeds it
 one state per step, ``summarize`` a whole Trajectory), so memory does not grow with N^2 times
-the game's length.
+the game's length. ``StateBarriers`` defines every value as arrays; the summary takes the pairs'
+(h2, h4, distances, overlaps) in one compiled pass, ``pair_minima``, held to those arrays bit
+for bit, and looks in the arrays of one state only for the pairs that hold a new minimum.
 
 Barrier values are those of the game's barrier family (``Scenario.barrier``), the definitions
 its players use and report in their Commands, so each family is judged by its own certificate;
@@ -46,9 +48,11 @@ states where a robot that was not eliminated has no recorded command.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from rlgl_player import braking
 from rlgl_player.barriers import playground_rows, velocity_rows
@@ -93,6 +97,76 @@ def _smallest_per_state(values: np.ndarray) -> np.ndarray:
     return np.fmin.reduce(values.reshape(len(values), -1), axis=1, initial=np.inf)
 
 
+#: Rows of ``pair_minima``'s (3, C) minima and (2, C) flags.
+H2, H4, DISTANCE = 0, 1, 2
+
+
+@njit(cache=True)
+def pair_minima(
+    braking_family, ids, x, y, vx, vy, accel_limits, acts, dead, d0, ds, radius, kappa_low, grid
+):
+    """What the summary keeps of the pairs of C states of N robots, in one pass over each pair
+    and without StateBarriers' (C, N, N) arrays: the same values, compared the same way
+    (tests/test_core_stats.py holds them to StateBarriers).
+
+    ``x, y, vx, vy, acts, dead`` (C, N) as for ``braking.crowd_barriers``; d0 the paper family's
+    collision distance, ds the braking family's. Returns ``(lowest, finite, below, close,
+    ever_close)``: per state (rows H2, H4, DISTANCE) the smallest h2 over pairs that both act,
+    h4 from a robot that acts to one that does not, and centre distance over all pairs, NaN left
+    out (``lowest``, as ``StateBarriers.minima``) and over finite values only (``finite``), inf
+    where there is none; ``below`` (rows H2, H4) whether one is below -VIOLATION_TOL; ``close``
+    how many pairs of disks overlap (centres closer than 2 r0), and ``ever_close[i, j]`` (i < j)
+    whether robots i and j did at some state."""
+    C, N = x.shape
+    lowest = np.full((3, C), np.inf)
+    finite = np.full((3, C), np.inf)
+    below = np.zeros((2, C), np.bool_)
+    close = np.zeros(C, np.int64)
+    ever_close = np.zeros((N, N), np.bool_)
+    overlap = 2.0 * radius
+    for s in range(C):
+        low = np.full(3, np.inf)  # this state's rows until its end
+        fin = np.full(3, np.inf)
+        for i in range(N):
+            xi, yi, i_acts = x[s, i], y[s, i], acts[s, i]
+            for j in range(i + 1, N):
+                dx = xi - x[s, j]
+                dy = yi - y[s, j]
+                d = np.sqrt(dx * dx + dy * dy)  # as StateBarriers.distance
+                if d < low[DISTANCE]:  # NaN left out, as by np.fmin
+                    low[DISTANCE] = d
+                if d < fin[DISTANCE] and d > -np.inf:
+                    fin[DISTANCE] = d
+                if d < overlap:
+                    close[s] += 1
+                    ever_close[i, j] = True
+                j_acts = acts[s, j]
+                if i_acts and j_acts:
+                    row, a, b = H2, i, j
+                elif i_acts:
+                    row, a, b = H4, i, j
+                elif j_acts:
+                    row, a, b = H4, j, i
+                else:
+                    continue
+                if braking_family:
+                    h = braking.crowd_pair(
+                        s, a, b, ids, x, y, vx, vy, accel_limits, acts, dead, ds, kappa_low,
+                        braking.BETA, grid,
+                    )  # fmt: skip
+                else:
+                    h = d - d0
+                if h < low[row]:
+                    low[row] = h
+                if h < fin[row] and h > -np.inf:
+                    fin[row] = h
+                if h < -VIOLATION_TOL:
+                    below[row, s] = True
+        lowest[:, s] = low
+        finite[:, s] = fin
+    return lowest, finite, below, close, ever_close
+
+
 class StateBarriers:
     """Every barrier value of a chunk of C consecutive states, as the players define them.
 
@@ -107,45 +181,36 @@ class StateBarriers:
     """
 
     def __init__(
-        self, scenario: Scenario, ids, speed_limits, accel_limits, positions, velocities, status
+        self,
+        scenario: Scenario,
+        ids,
+        speed_limits,
+        accel_limits,
+        positions,
+        velocities,
+        status,
+        pairs: bool = True,
     ):
+        """pairs=False: h1, h3 and exits only (no distance, h2, h4: ``pair_minima`` takes them)."""
         sc = scenario
         P, V = np.asarray(positions, float), np.asarray(velocities, float)
         status = np.asarray(status)
         self.out = (status == Status.ELIMINATED) | (status == Status.FAULT)
         acts = ~self.out
         n = P.shape[1]
-        dx = P[:, :, None, 0] - P[:, None, :, 0]
-        dy = P[:, :, None, 1] - P[:, None, :, 1]
-        # sqrt(dx * dx + dy * dy), in place: (C, N, N) arrays are the summary's main cost
-        np.multiply(dx, dx, out=dx)
-        dx += np.multiply(dy, dy, out=dy)
-        self.distance = np.sqrt(dx, out=dx)
-        self.distance[:, np.arange(n), np.arange(n)] = np.inf
         if sc.barrier == 'braking':
-            self.h1, h = braking.crowd_barriers(
-                np.asarray(ids, dtype=np.int64),
-                np.ascontiguousarray(P[..., 0]),
-                np.ascontiguousarray(P[..., 1]),
-                np.ascontiguousarray(V[..., 0]),
-                np.ascontiguousarray(V[..., 1]),
-                np.asarray(accel_limits, dtype=float),
-                acts,
-                status == Status.ELIMINATED,
-                float(sc.width),
-                float(sc.length),
-                float(sc.radius),
-                float(sc.collision_distance),
-                float(sc.kappa_low),
-                braking.BETA,
-                braking.DIRECTIONS,
+            x, y = np.ascontiguousarray(P[..., 0]), np.ascontiguousarray(P[..., 1])
+            vx, vy = np.ascontiguousarray(V[..., 0]), np.ascontiguousarray(V[..., 1])
+            accel = np.asarray(accel_limits, dtype=float)
+            field = (float(sc.width), float(sc.length), float(sc.radius))
+            self.h1 = braking.crowd_walls(
+                x, y, vx, vy, accel, acts, *field, float(sc.kappa_low), braking.BETA
             )
         else:
             h1 = playground_rows(
                 P, V, sc.width, sc.length, sc.radius, sc.gamma_playground, sc.kappa_up
             )[0]
             self.h1 = np.where(acts[..., None], h1, np.nan)  # eq:CBF1
-            h = self.distance - sc.d0
         V_max = np.broadcast_to(np.asarray(speed_limits, float)[None, :, None], V.shape)
         self.h3 = np.where(
             acts[..., None], velocity_rows(V, V_max, sc.gamma_velocity, sc.kappa_low)[0], np.nan
@@ -157,6 +222,33 @@ class StateBarriers:
             | (P[..., 1] < r)
             | (P[..., 1] > sc.length - r)
         )
+        if not pairs:
+            return
+        dx = P[:, :, None, 0] - P[:, None, :, 0]
+        dy = P[:, :, None, 1] - P[:, None, :, 1]
+        # sqrt(dx * dx + dy * dy), in place: (C, N, N) arrays are the summary's main cost
+        np.multiply(dx, dx, out=dx)
+        dx += np.multiply(dy, dy, out=dy)
+        self.distance = np.sqrt(dx, out=dx)
+        self.distance[:, np.arange(n), np.arange(n)] = np.inf
+        if sc.barrier == 'braking':
+            h = braking.crowd_barriers(
+                np.asarray(ids, dtype=np.int64),
+                x,
+                y,
+                vx,
+                vy,
+                accel,
+                acts,
+                status == Status.ELIMINATED,
+                *field,
+                float(sc.collision_distance),
+                float(sc.kappa_low),
+                braking.BETA,
+                braking.DIRECTIONS,
+            )[1]
+        else:
+            h = self.distance - sc.d0
         self.h2 = np.where(acts[:, :, None] & acts[:, None, :], h, np.nan)
         self.h2[:, np.arange(n), np.arange(n)] = np.nan
         self.h4 = np.where(acts[:, :, None] & self.out[:, None, :], h, np.nan)
@@ -234,11 +326,9 @@ class _Minimum:
     def __init__(self):
         self.value, self.step, self.t, self.where = None, None, None, []
 
-    def add(self, values: np.ndarray, steps, t) -> None:
-        """values (C, ...) of C states; NaN and +-inf count as no value."""
-        per_state = _smallest_per_state(values)
-        if np.isneginf(per_state).any():  # one pass over the chunk above, a second here
-            per_state = _smallest_per_state(np.where(np.isfinite(values), values, np.inf))
+    def add(self, per_state: np.ndarray, steps, t, where) -> None:
+        """per_state (C,): the smallest finite value of each of C states (inf for none);
+        where(s, value): the indices that hold value at state s."""
         value = float(per_state.min(initial=np.inf))
         if not np.isfinite(value) or (self.value is not None and value >= self.value):
             return
@@ -247,8 +337,15 @@ class _Minimum:
             value,
             int(steps[s]),
             float(t[s]),
-            np.argwhere(values[s] == value),
+            where(s, value),
         )
+
+    def add_values(self, values: np.ndarray, steps, t) -> None:
+        """values (C, ...) of C states; NaN and +-inf count as no value."""
+        per_state = _smallest_per_state(values)
+        if np.isneginf(per_state).any():  # one pass over the chunk above, a second here
+            per_state = _smallest_per_state(np.where(np.isfinite(values), values, np.inf))
+        self.add(per_state, steps, t, lambda s, value: np.argwhere(values[s] == value))
 
     def robots(self, ids) -> dict:
         return {
@@ -288,6 +385,7 @@ class SummaryBuilder:
         self.speed_limits = np.asarray(speed_limits, float)
         self.accel_limits = accel_limits_of(scenario, self.ids)
         n = len(self.ids)
+        self._robots = (scenario, self.ids, self.speed_limits, self.accel_limits)
         self._upper = np.triu(np.ones((n, n), dtype=bool), 1)
         self._min = {
             name: _Minimum() for name in ('h1_x', 'h1_y', 'h2', 'h3_x', 'h3_y', 'h4', 'distance')
@@ -309,46 +407,53 @@ class SummaryBuilder:
         status of the commands that answered them ((C, N), -1 where none; None: no commands).
         Returns the chunk's per-state minima, computed on the way."""
         steps, t, status = np.asarray(steps), np.asarray(t, float), np.asarray(status)
-        b = StateBarriers(
-            self.scenario,
-            self.ids,
-            self.speed_limits,
-            self.accel_limits,
-            positions,
-            velocities,
-            status,
-        )
+        P, V = np.asarray(positions, float), np.asarray(velocities, float)
+        b = StateBarriers(*self._robots, P, V, status, pairs=False)
         for name, values in (
             ('h1_x', b.h1[..., 0]),
             ('h1_y', b.h1[..., 1]),
             ('h3_x', b.h3[..., 0]),
             ('h3_y', b.h3[..., 1]),
-            ('h2', np.where(self._upper, b.h2, np.nan)),
-            ('h4', b.h4),
-            ('distance', np.where(self._upper, b.distance, np.nan)),
         ):
-            self._min[name].add(values, steps, t)
+            self._min[name].add_values(values, steps, t)
+        sc = self.scenario
+        lowest, finite, pairs_below, close, ever_close = pair_minima(
+            sc.barrier == 'braking',
+            self.ids,
+            np.ascontiguousarray(P[..., 0]),
+            np.ascontiguousarray(P[..., 1]),
+            np.ascontiguousarray(V[..., 0]),
+            np.ascontiguousarray(V[..., 1]),
+            self.accel_limits,
+            ~b.out,
+            status == Status.ELIMINATED,
+            float(sc.d0),
+            float(sc.collision_distance),
+            float(sc.radius),
+            float(sc.kappa_low),
+            braking.DIRECTIONS,
+        )
+        for name, row in (('h2', H2), ('h4', H4), ('distance', DISTANCE)):
+            where = functools.partial(self._pairs_at, name, P, V, status)
+            self._min[name].add(finite[row], steps, t, where)
         below = {
             name: (values < -VIOLATION_TOL).reshape(len(steps), -1).any(axis=1)  # NaN: False
             for name, values in (
                 ('h1_x', b.h1[..., 0]),
                 ('h1_y', b.h1[..., 1]),
-                ('h2', b.h2),
                 ('h3_x', b.h3[..., 0]),
                 ('h3_y', b.h3[..., 1]),
-                ('h4', b.h4),
             )
         }
+        below['h2'], below['h4'] = pairs_below[H2], pairs_below[H4]
         for name, hit in below.items():
             self._below[name] += int(hit.sum())
         self._violations += int(np.logical_or.reduce(list(below.values())).sum())
-        close = (b.distance < 2.0 * self.scenario.radius) & self._upper
-        pair_steps = close.sum(axis=(1, 2))
-        self._overlaps += int((pair_steps > 0).sum())
+        self._overlaps += int((close > 0).sum())
         self._exits += int(b.exits.any(axis=1).sum())
-        self._overlap_pair_steps += int(pair_steps.sum())
+        self._overlap_pair_steps += int(close.sum())
         self._overlap_pairs |= {
-            (int(self.ids[i]), int(self.ids[j])) for i, j in np.argwhere(close.any(axis=0))
+            (int(self.ids[i]), int(self.ids[j])) for i, j in np.argwhere(ever_close)
         }
         for kind, first in self._first.items():
             for s, i in np.argwhere(status == kind):
@@ -356,7 +461,19 @@ class SummaryBuilder:
         self._add_qp(status, qp_status)
         self._states += len(steps)
         self._last = (int(steps[-1]), float(t[-1]), status[-1].copy())
-        return b.minima()
+        h1, h3 = (_smallest_per_state(h) for h in (b.h1, b.h3))
+        return StateMinima(h1, lowest[H2], h3, lowest[H4], lowest[DISTANCE])
+
+    def _pairs_at(self, name, positions, velocities, status, s, value) -> np.ndarray:
+        """The pairs (i, j) that hold value of h2, h4 or distance at state s of a chunk, found in
+        StateBarriers' arrays of that one state (a new minimum: seldom after a game's start):
+        i < j but for h4 (i acts, j does not)."""
+        one = slice(s, s + 1)
+        b = StateBarriers(*self._robots, positions[one], velocities[one], status[one])
+        values = getattr(b, name)[0]
+        if name != 'h4':
+            values = np.where(self._upper, values, np.nan)
+        return np.argwhere(values == value)
 
     def _add_qp(self, status, qp_status) -> None:
         """QP outcomes of integrated states: every state but the latest one, counted once the next
