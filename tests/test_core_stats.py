@@ -19,6 +19,7 @@ from rlgl_world.core.summary import (
     VIOLATION_TOL,
     StateBarriers,
     SummaryBuilder,
+    accel_limits_of,
     pair_minima,
 )
 
@@ -88,14 +89,19 @@ statuses = st.sampled_from([Status.PLAYING, Status.ELIMINATED, Status.FINISHED, 
 
 @st.composite
 def chunks(draw):
-    """(scenario, P, V, status) of C states of N robots."""
+    """(scenario, ids, speed limits, P, V, status) of C states of N robots, the robots in any
+    order (the braking family's pair barrier orders a pair by id)."""
     family = draw(st.sampled_from(['paper', 'braking']))
     n, c = draw(st.integers(1, 7)), draw(st.integers(1, 3))
     P = np.array(draw(st.lists(st.tuples(coordinate, coordinate), min_size=n * c, max_size=n * c)))
     V = np.array(draw(st.lists(st.tuples(speed, speed), min_size=n * c, max_size=n * c)))
     status = np.array(draw(st.lists(statuses, min_size=n * c, max_size=n * c)), dtype=np.int8)
     sc = load_scenario(robots=n, barrier=family)
-    return sc, P.reshape(c, n, 2), V.reshape(c, n, 2), status.reshape(c, n)
+    order = np.array(draw(st.permutations(range(n))), dtype=int)
+    robots = sc.robots()
+    ids = np.array([robots[k].robot_id for k in order])
+    speed_limits = np.array([robots[k].speed_limit for k in order])
+    return sc, ids, speed_limits, P.reshape(c, n, 2), V.reshape(c, n, 2), status.reshape(c, n)
 
 
 def per_state(values, finite=False):
@@ -105,15 +111,16 @@ def per_state(values, finite=False):
     return np.fmin.reduce(values, axis=1, initial=np.inf)
 
 
+def state_barriers(sc, ids, speed_limits, P, V, status):
+    with np.errstate(invalid='ignore'):  # inf - inf: NaN, as the kernel makes it too
+        return StateBarriers(sc, ids, speed_limits, accel_limits_of(sc, ids), P, V, status)
+
+
 @ref.examples(300)
 @given(chunks())
 def test_the_pairs_compiled_pass_is_state_barriers_bit_for_bit(chunk):
-    sc, P, V, status = chunk
-    ids = np.array([r.robot_id for r in sc.robots()])
-    accel = np.array([r.accel_limit for r in sc.robots()])
-    speed_limits = np.array([r.speed_limit for r in sc.robots()])
-    with np.errstate(invalid='ignore'):  # inf - inf: NaN, as the kernel makes it too
-        b = StateBarriers(sc, ids, speed_limits, accel, P, V, status)
+    sc, ids, speed_limits, P, V, status = chunk
+    b = state_barriers(*chunk)
     lowest, finite, below, close, ever_close = pair_minima(
         sc.barrier == 'braking',
         ids.astype(np.int64),
@@ -121,7 +128,7 @@ def test_the_pairs_compiled_pass_is_state_barriers_bit_for_bit(chunk):
         np.ascontiguousarray(P[..., 1]),
         np.ascontiguousarray(V[..., 0]),
         np.ascontiguousarray(V[..., 1]),
-        accel,
+        accel_limits_of(sc, ids),
         ~b.out,
         status == Status.ELIMINATED,
         sc.d0,
@@ -139,3 +146,45 @@ def test_the_pairs_compiled_pass_is_state_barriers_bit_for_bit(chunk):
     overlapping = (b.distance < 2 * sc.radius) & upper
     np.testing.assert_array_equal(close, overlapping.sum(axis=(1, 2)))
     np.testing.assert_array_equal(ever_close, overlapping.any(axis=0))
+
+
+@ref.examples(200)
+@given(chunks())
+def test_the_summary_of_the_pairs_is_read_off_state_barriers_arrays(chunk):
+    """SummaryBuilder's minima (with the state and every pair that holds them), violations and
+    overlaps, against the same taken from StateBarriers' arrays of the whole chunk."""
+    sc, ids, speed_limits, P, V, status = chunk
+    builder = SummaryBuilder(sc, ids, speed_limits)
+    with np.errstate(invalid='ignore'):  # inf - inf in the arrays of a state
+        builder.add(np.arange(len(P)), np.arange(len(P)) * sc.dt, P, V, status)
+    got = builder.summary()
+    b = state_barriers(*chunk)
+    upper = np.triu(np.ones(P.shape[1:2] * 2, dtype=bool), 1)
+
+    def smallest(values, symmetric):
+        per = per_state(values, finite=True)
+        value = per.min(initial=np.inf)
+        if not np.isfinite(value):
+            return None, None, []
+        s = int(np.flatnonzero(per == value)[0])
+        pairs = {
+            tuple(sorted((ids[i], ids[j]))) if symmetric else (ids[i], ids[j])
+            for i, j in np.argwhere(values[s] == value)
+        }
+        return value, s, [list(p) for p in sorted(pairs)]
+
+    for entry, values, symmetric in (
+        (got['min_h']['h2'], np.where(upper, b.h2, np.nan), True),
+        (got['min_h']['h4'], b.h4, False),
+        (got['min_distance'], np.where(upper, b.distance, np.nan), True),
+    ):
+        assert (entry['value'], entry['step'], entry['pairs']) == smallest(values, symmetric)
+    for name, values in (('h2', b.h2), ('h4', b.h4)):
+        below = (values < -VIOLATION_TOL).any(axis=(1, 2))
+        assert got['violations_by_h'][name] == below.sum()
+    overlapping = (b.distance < 2 * sc.radius) & upper
+    assert got['overlaps'] == (overlapping.sum(axis=(1, 2)) > 0).sum()
+    assert got['overlap_pair_steps'] == overlapping.sum()
+    assert got['overlap_pairs'] == sorted(
+        [int(ids[i]), int(ids[j])] for i, j in np.argwhere(overlapping.any(axis=0))
+    )

@@ -113,7 +113,7 @@ def pair_minima(
     collision distance, ds the braking family's. Returns ``(lowest, finite, below, close,
     ever_close)``: per state (rows H2, H4, DISTANCE) the smallest h2 over pairs that both act,
     h4 from a robot that acts to one that does not, and centre distance over all pairs, NaN left
-    out (``lowest``, as ``StateBarriers.minima``) and over finite values only (``finite``), inf
+    out (``lowest``, what /world/stats carries) and over finite values only (``finite``), inf
     where there is none; ``below`` (rows H2, H4) whether one is below -VIOLATION_TOL; ``close``
     how many pairs of disks overlap (centres closer than 2 r0), and ``ever_close[i, j]`` (i < j)
     whether robots i and j did at some state."""
@@ -135,7 +135,7 @@ def pair_minima(
                 d = np.sqrt(dx * dx + dy * dy)  # as StateBarriers.distance
                 if d < low[DISTANCE]:  # NaN left out, as by np.fmin
                     low[DISTANCE] = d
-                if d < fin[DISTANCE] and d > -np.inf:
+                if d < fin[DISTANCE]:  # a distance is never -inf
                     fin[DISTANCE] = d
                 if d < overlap:
                     close[s] += 1
@@ -191,7 +191,8 @@ class StateBarriers:
         status,
         pairs: bool = True,
     ):
-        """pairs=False: h1, h3 and exits only (no distance, h2, h4: ``pair_minima`` takes them)."""
+        """pairs=False: h1, h3, exits and out only, no distance, h2 and h4 (the summary takes those
+        from ``pair_minima``)."""
         sc = scenario
         P, V = np.asarray(positions, float), np.asarray(velocities, float)
         status = np.asarray(status)
@@ -252,14 +253,6 @@ class StateBarriers:
         self.h2 = np.where(acts[:, :, None] & acts[:, None, :], h, np.nan)
         self.h2[:, np.arange(n), np.arange(n)] = np.nan
         self.h4 = np.where(acts[:, :, None] & self.out[:, None, :], h, np.nan)
-
-    def minima(self) -> StateMinima:
-        return StateMinima(
-            *(
-                _smallest_per_state(values)
-                for values in (self.h1, self.h2, self.h3, self.h4, self.distance)
-            )
-        )
 
     def per_robot(self) -> np.ndarray:
         """(C, N, 6) in the order of H_FIELDS, as the players report them (h2/h4: row minima, inf
