@@ -394,6 +394,29 @@ class SummaryBuilder:
         self._states = 0
         self._last = None  # (step, t, status) of the latest state
         self._verdicts = []
+        # compiled (or loaded from numba's cache) now, not within a game
+        still = np.zeros((1, n, 2))
+        self._pair_minima(still, still, np.zeros((1, n), np.int8), np.ones((1, n), bool))
+
+    def _pair_minima(self, positions, velocities, status, acts):
+        """``pair_minima`` of a chunk of these robots' states; acts: (C, N) who plays."""
+        sc = self.scenario
+        return pair_minima(
+            sc.barrier == 'braking',
+            self.ids,
+            np.ascontiguousarray(positions[..., 0]),
+            np.ascontiguousarray(positions[..., 1]),
+            np.ascontiguousarray(velocities[..., 0]),
+            np.ascontiguousarray(velocities[..., 1]),
+            self.accel_limits,
+            acts,
+            status == Status.ELIMINATED,
+            float(sc.d0),
+            float(sc.collision_distance),
+            float(sc.radius),
+            float(sc.kappa_low),
+            braking.DIRECTIONS,
+        )
 
     def add(self, steps, t, positions, velocities, status, qp_status=None) -> StateMinima:
         """A chunk of consecutive states (steps (C,), t (C,), positions (C, N, 2), ...) and the QP
@@ -409,23 +432,7 @@ class SummaryBuilder:
             ('h3_y', b.h3[..., 1]),
         ):
             self._min[name].add_values(values, steps, t)
-        sc = self.scenario
-        lowest, finite, pairs_below, close, ever_close = pair_minima(
-            sc.barrier == 'braking',
-            self.ids,
-            np.ascontiguousarray(P[..., 0]),
-            np.ascontiguousarray(P[..., 1]),
-            np.ascontiguousarray(V[..., 0]),
-            np.ascontiguousarray(V[..., 1]),
-            self.accel_limits,
-            ~b.out,
-            status == Status.ELIMINATED,
-            float(sc.d0),
-            float(sc.collision_distance),
-            float(sc.radius),
-            float(sc.kappa_low),
-            braking.DIRECTIONS,
-        )
+        lowest, finite, pairs_below, close, ever_close = self._pair_minima(P, V, status, ~b.out)
         for name, row in (('h2', H2), ('h4', H4), ('distance', DISTANCE)):
             where = functools.partial(self._pairs_at, name, P, V, status)
             self._min[name].add(finite[row], steps, t, where)
