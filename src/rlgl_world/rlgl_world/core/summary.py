@@ -75,7 +75,8 @@ __all__ = [
 
 #: A barrier value below -VIOLATION_TOL counts as a violation of the certificate.
 VIOLATION_TOL = 1e-9
-#: Pair entries (states x N x N) computed at once: about 32 MB of float64.
+#: Pair entries (states x N x N) of a chunk: about 32 MB of float64 where StateBarriers' arrays
+#: are made of a whole chunk (robot_barriers); the summary's pass keeps none.
 CHUNK_ENTRIES = 4_000_000
 
 

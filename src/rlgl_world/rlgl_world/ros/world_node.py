@@ -77,9 +77,10 @@ class WorldNode(Node):
         self._published_state = (
             None  # (step, t, positions, velocities, status) of the last state published
         )
-        # The summary takes the states a chunk at a time: one numpy pass per chunk, where one per
-        # step cost the world 0.65 ms a step at N = 22. /world/stats follows in bursts, at least
-        # every STATS_LATENCY wall seconds, so that a live view stays current.
+        # The summary takes the states a chunk at a time: one pass per chunk, where one per step
+        # cost the world 0.65 ms a step at N = 22 (with the arrays of before pair_minima).
+        # /world/stats follows in bursts, at least every STATS_LATENCY wall seconds, so that a
+        # live view stays current.
         self._chunk = min(topics.STATS.depth, chunk_states(self.world.n))
         self._unsummarized = []  # (published state, QP status of its commands or None)
         self._summarized_at = time.monotonic()
