@@ -8,7 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
+import pytest
 
 import rlgl_doll
 import rlgl_player
@@ -40,33 +40,57 @@ def pair_h2(beta: float) -> float:
     )[0]
 
 
-def test_an_edit_of_a_module_another_kernel_compiled_in_is_compiled_anew(tmp_path):
-    packages = tmp_path / 'packages'
+@pytest.fixture
+def packages(tmp_path):
+    """A copy of rlgl_doll, rlgl_player and rlgl_world, without their caches."""
+    root = tmp_path / 'packages'
     for package in (rlgl_doll, rlgl_player, rlgl_world):
         source = Path(package.__file__).parent
-        shutil.copytree(
-            source, packages / source.name, ignore=shutil.ignore_patterns('__pycache__')
-        )
+        shutil.copytree(source, root / source.name, ignore=shutil.ignore_patterns('__pycache__'))
+    return root
+
+
+def pair_h2_of(packages: Path, kernels: Path):
+    """(what PAIR_H2 prints, numba's cache directory, stderr) with these packages and
+    RLGL_KERNEL_CACHE = kernels."""
     env = {
         **os.environ,
         'PYTHONPATH': os.pathsep.join([str(packages), os.environ.get('PYTHONPATH', '')]),
-        'RLGL_KERNEL_CACHE': str(tmp_path / 'kernels'),
+        'RLGL_KERNEL_CACHE': str(kernels),
     }
+    done = subprocess.run(
+        [sys.executable, '-c', PAIR_H2], env=env, capture_output=True, text=True, check=True
+    )
+    value, cache = done.stdout.split()
+    return float(value), Path(cache), done.stderr
 
-    def run():
-        out = subprocess.run(
-            [sys.executable, '-c', PAIR_H2], env=env, capture_output=True, text=True, check=True
-        ).stdout.split()
-        assert Path(out[1]).parent == tmp_path / 'kernels', 'the cache is not where it is asked'
-        return float(out[0])
 
-    assert run() == pair_h2(braking.BETA)
+def test_an_edit_of_a_module_another_kernel_compiled_in_is_compiled_anew(packages, tmp_path):
+    kernels = tmp_path / 'kernels'
+    before, first, _ = pair_h2_of(packages, kernels)
+    assert before == pair_h2(braking.BETA)
+    assert first.parent == kernels and list(first.rglob('*.nbi')), 'nothing cached where asked'
     module = packages / 'rlgl_player' / 'braking.py'
     text = module.read_text()
     assert '\nBETA = 0.9\n' in text
     module.write_text(text.replace('\nBETA = 0.9\n', '\nBETA = 0.5\n'))
     assert pair_h2(0.5) != pair_h2(0.9)
-    assert run() == pair_h2(0.5)  # not the kernel compiled with BETA = 0.9
+    after, second, _ = pair_h2_of(packages, kernels)
+    assert after == pair_h2(0.5)  # not the kernel compiled with BETA = 0.9
+    assert second.parent == kernels and second != first
+    assert not list(packages.rglob('*.nbi')), 'kernels cached beside the sources'
+
+
+def test_a_cache_that_cannot_be_written_is_not_traded_for_one_beside_the_sources(
+    packages, tmp_path
+):
+    """numba itself would fall back to __pycache__, where an edit elsewhere goes unseen."""
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('')
+    value, cache, stderr = pair_h2_of(packages, blocker / 'kernels')
+    assert value == pair_h2(braking.BETA)
+    assert 'cannot be written' in stderr and str(blocker / 'kernels') in stderr
+    assert cache.name.startswith('rlgl-kernels-') and not cache.exists()  # removed at exit
     assert not list(packages.rglob('*.nbi')), 'kernels cached beside the sources'
 
 
@@ -88,4 +112,4 @@ def test_the_cache_directory_follows_every_source_and_only_the_sources(tmp_path,
     (b / 'sub' / 'kernels.py').rename(b / 'kernels.py')  # the same bytes under another name
     assert kernel_cache_dir([a, b]) not in (first, second)
     assert kernel_cache_dir([a]) != kernel_cache_dir([a, b])
-    assert np.unique([str(kernel_cache_dir([root])) for root in (a, b)]).size == 2
+    assert kernel_cache_dir([a]) != kernel_cache_dir([b])
