@@ -93,3 +93,13 @@ def test_an_underlay_named_but_missing_is_refused(tmp_path):
     result = run([RLGL, 'setup'], env=env)
     assert result.returncode == 2
     assert f'RLGL_ROS_UNDERLAY={tmp_path / "no_ros"}: no setup.bash there' in result.stderr
+
+
+def test_the_workspace_keeps_its_compiled_kernels():
+    """./rlgl caches the kernels in the workspace's build/kernels (they go with it), not in the
+    user's ~/.cache, unless RLGL_KERNEL_CACHE says otherwise."""
+    env = {k: v for k, v in os.environ.items() if k != 'RLGL_KERNEL_CACHE'}
+    where = 'import numba, rlgl_world; print(numba.config.CACHE_DIR)'
+    result = run([RLGL, 'shell', '-c', f'python -c "{where}"'], env=env)
+    assert result.returncode == 0, result.stderr
+    assert Path(result.stdout.split()[-1]).parent == ROOT / 'build' / 'kernels'

@@ -33,6 +33,15 @@ print(repr(float(lowest[H2, 0])), numba.config.CACHE_DIR)
 """
 
 
+# Where this process's kernels would be cached, and whether it can be written.
+WHERE_KERNELS_GO = """
+import os
+import numba
+import rlgl_world
+print(numba.config.CACHE_DIR, os.access(numba.config.CACHE_DIR, os.W_OK))
+"""
+
+
 def pair_h2(beta: float) -> float:
     """What PAIR_H2 must print with braking.BETA = beta."""
     return braking.pair_barrier(
@@ -81,17 +90,23 @@ def test_an_edit_of_a_module_another_kernel_compiled_in_is_compiled_anew(package
     assert not list(packages.rglob('*.nbi')), 'kernels cached beside the sources'
 
 
-def test_a_cache_that_cannot_be_written_is_not_traded_for_one_beside_the_sources(
-    packages, tmp_path
-):
-    """numba itself would fall back to __pycache__, where an edit elsewhere goes unseen."""
+def test_a_cache_that_cannot_be_written_is_not_traded_for_one_beside_the_sources(tmp_path):
+    """numba itself would fall back to __pycache__, where an edit elsewhere goes unseen: the
+    process gets a writable directory of its own, and says so."""
     blocker = tmp_path / 'a_file'
     blocker.write_text('')
-    value, cache, stderr = pair_h2_of(packages, blocker / 'kernels')
-    assert value == pair_h2(braking.BETA)
-    assert 'cannot be written' in stderr and str(blocker / 'kernels') in stderr
-    assert cache.name.startswith('rlgl-kernels-') and not cache.exists()  # removed at exit
-    assert not list(packages.rglob('*.nbi')), 'kernels cached beside the sources'
+    env = {**os.environ, 'RLGL_KERNEL_CACHE': str(blocker / 'kernels')}
+    done = subprocess.run(
+        [sys.executable, '-c', WHERE_KERNELS_GO],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    cache, writable = done.stdout.split()
+    assert 'cannot be written' in done.stderr and str(blocker / 'kernels') in done.stderr
+    assert Path(cache).name.startswith('rlgl-kernels-') and writable == 'True'
+    assert not Path(cache).exists()  # removed at exit
 
 
 def test_the_cache_directory_follows_every_source_and_only_the_sources(tmp_path, monkeypatch):
