@@ -37,7 +37,7 @@ print(repr(float(lowest[H2, 0])), numba.config.CACHE_DIR)
 WHERE_KERNELS_GO = """
 import os
 import numba
-import rlgl_world
+import {package}
 print(numba.config.CACHE_DIR, os.access(numba.config.CACHE_DIR, os.W_OK))
 """
 
@@ -97,7 +97,7 @@ def test_a_cache_that_cannot_be_written_is_not_traded_for_one_beside_the_sources
     blocker.write_text('')
     env = {**os.environ, 'RLGL_KERNEL_CACHE': str(blocker / 'kernels')}
     done = subprocess.run(
-        [sys.executable, '-c', WHERE_KERNELS_GO],
+        [sys.executable, '-c', WHERE_KERNELS_GO.format(package='rlgl_world')],
         env=env,
         capture_output=True,
         text=True,
@@ -107,6 +107,23 @@ def test_a_cache_that_cannot_be_written_is_not_traded_for_one_beside_the_sources
     assert 'cannot be written' in done.stderr and str(blocker / 'kernels') in done.stderr
     assert Path(cache).name.startswith('rlgl-kernels-') and writable == 'True'
     assert not Path(cache).exists()  # removed at exit
+
+
+def test_a_player_alone_and_the_world_share_one_cache_directory():
+    """The world's core compiles in the player's functions: one digest covers both, whichever
+    package a process imports."""
+    where = [
+        subprocess.run(
+            [sys.executable, '-c', WHERE_KERNELS_GO.format(package=package)],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.split()[0]
+        for package in ('rlgl_player', 'rlgl_world')
+    ]
+    assert where[0] == where[1]
+    assert Path(where[0]) == kernel_cache_dir(rlgl_player.KERNEL_SOURCES)
+    assert any(root.name == 'core' for root in rlgl_player.KERNEL_SOURCES)
 
 
 def test_the_cache_directory_follows_every_source_and_only_the_sources(tmp_path, monkeypatch):

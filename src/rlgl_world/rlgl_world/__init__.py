@@ -7,10 +7,5 @@
 - ``cli``: one module per ./rlgl command, holding its ``main``.
 """
 
-from pathlib import Path
-
-import rlgl_player
-from rlgl_player.kernel_cache import use_kernel_cache
-
-# The core's kernels read the player's and the doll's modules too (rlgl_player.kernel_cache).
-use_kernel_cache((*rlgl_player.KERNEL_SOURCES, Path(__file__).parent / 'core'))
+# First: rlgl_player sets where every kernel, the core's too, is cached (rlgl_player.kernel_cache).
+import rlgl_player  # noqa: F401
