@@ -25,9 +25,9 @@ In short, with ``z`` an approach speed along one axis and ``D`` the braking dist
 
 ``step_rows`` writes every row of one player's QP into ``qp.SafetyQP``'s row buffers (slots
 0-1 walls, 2-3 velocity, 4 + k the k-th other robot, the last 4 the guards) and prepares them
-with ``qp.prepare_rows``. ``crowd_barriers`` recomputes the barrier values of whole games for the
-analysis, with the same kernels; the summary's pass over the pairs takes its two pieces,
-``crowd_walls`` and ``crowd_pair``.
+with ``qp.prepare_rows``. ``crowd_walls`` and ``crowd_pairs`` recompute the barrier values of
+whole games for the analysis, with the same kernels; the summary's pass over the pairs calls
+``crowd_pair`` itself.
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ __all__ = [
     'step_rows',
     'crowd_walls',
     'crowd_pair',
-    'crowd_barriers',
+    'crowd_pairs',
     'guarded',
     'backup_braking',
     'pair_hdot',
@@ -630,31 +630,13 @@ def crowd_pair(s, i, j, ids, x, y, vx, vy, accel_limits, acts, dead, ds, kappa_l
 
 
 @njit(cache=True)
-def crowd_barriers(
-    ids,
-    x,
-    y,
-    vx,
-    vy,
-    accel_limits,
-    acts,
-    dead,
-    width,
-    length,
-    radius,
-    ds,
-    kappa_low,
-    beta,
-    grid,
-):
-    """The braking family's barrier values of C states of N robots, as the players compute them:
+def crowd_pairs(ids, x, y, vx, vy, accel_limits, acts, dead, ds, kappa_low, beta, grid):
+    """The braking family's pair barriers of C states of N robots, as the players compute them:
     ``x, y, vx, vy`` (C, N), ``acts`` (C, N) the robots that play (PLAYING or FINISHED), ``dead``
     (C, N) the ELIMINATED ones (static: v = 0); the others acting on none are FAULT (moving, do not
-    cooperate). Returns ``(walls (C, N, 2), pairs (C, N, N))``: ``crowd_walls``, and
-    ``pairs[s, i, j]`` the pair barrier ``crowd_pair`` for i that acts, NaN where i does not act
-    and on the diagonal."""
+    cooperate). ``(C, N, N)``: ``[s, i, j]`` the pair barrier ``crowd_pair`` for i that acts, NaN
+    where i does not act and on the diagonal."""
     C, N = x.shape
-    walls = crowd_walls(x, y, vx, vy, accel_limits, acts, width, length, radius, kappa_low, beta)
     pairs = np.full((C, N, N), np.nan)
     for s in range(C):
         for i in range(N):
@@ -666,7 +648,7 @@ def crowd_barriers(
                         s, i, j, ids, x, y, vx, vy, accel_limits, acts, dead, ds, kappa_low,
                         beta, grid,
                     )  # fmt: skip
-    return walls, pairs
+    return pairs
 
 
 # ------------------------------------------------------------------------------- true derivatives

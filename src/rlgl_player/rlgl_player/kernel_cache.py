@@ -4,17 +4,17 @@ compiled from.
 numba checks a cached kernel against its own file only. A kernel keeps the functions it calls
 and the constants it reads from other modules as they were when it was compiled: after an edit
 of ``barriers.pair_row`` (eq:second-const), ``controller.step_rows`` went on using the old row
-(numba's documented limitation, numba/numba#1833). So the digest of every source a package's
-kernels may read names their cache directory: any edit of those sources compiles the kernels
-afresh (about 20 s for a game's), and nothing stale is ever loaded.
+(numba's documented limitation, numba/numba#1833). So the digest of every source the kernels
+may read names their cache directory: any edit of those sources compiles the kernels afresh
+(about 20 s for a game's), and nothing stale is ever loaded.
 
 ``$RLGL_KERNEL_CACHE`` (``./rlgl`` sets the workspace's ``build/kernels``; by default
 ``$XDG_CACHE_HOME/rlgl/kernels``, or ``~/.cache/rlgl/kernels``) holds the directories; deleting it
-is always safe. This replaces ``NUMBA_CACHE_DIR`` in the
-process's environment, and numba re-reads its settings from the environment (settings made in
-code before rlgl is imported are lost). Where the directory cannot be written, numba would cache
-beside the sources again, with the very staleness above: a directory of the process's own is
-used instead, with a warning, and every kernel is compiled.
+is always safe. This replaces ``NUMBA_CACHE_DIR`` in the process's environment, and numba
+re-reads its settings from the environment (settings made in code before rlgl is imported are
+lost). Where the directory cannot be written, numba would cache beside the sources again, with
+the very staleness above: a directory of the process's own is used instead, with a warning, and
+every kernel is compiled.
 """
 
 import atexit

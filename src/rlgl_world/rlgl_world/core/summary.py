@@ -24,7 +24,8 @@ In the paper's family (rlgl_player.barriers), per recorded state s:
 In the braking family (rlgl_player.braking, docs/braking_barrier.md) the same sets of robots
 and pairs carry that family's barriers instead: h1 per axis is the smaller of the two wall
 barriers (B8), h2 the pair barrier H (B3) and h4 the same against a dead (static) or faulted
-(moving) robot (B9), recomputed with ``braking.crowd_barriers``; h3 is the paper's in both.
+(moving) robot (B9), recomputed with ``braking.crowd_walls`` and ``crowd_pairs``; h3 is the
+paper's in both.
 A player's Command for state s reports exactly these: h1_x, h1_y, h3_x, h3_y and the minima
 h2_min = min_j h2_ij, h4_min = min_j h4_ij (inf when there is no such neighbour).
 
@@ -110,7 +111,7 @@ def pair_minima(
     and without StateBarriers' (C, N, N) arrays: the same values, compared the same way
     (tests/test_core_stats.py holds them to StateBarriers).
 
-    ``x, y, vx, vy, acts, dead`` (C, N) as for ``braking.crowd_barriers``; d0 the paper family's
+    ``x, y, vx, vy, acts, dead`` (C, N) as for ``braking.crowd_pairs``; d0 the paper family's
     collision distance, ds the braking family's. Returns ``(lowest, finite, below, close,
     ever_close)``: per state (rows H2, H4, DISTANCE) the smallest h2 over pairs that both act,
     h4 from a robot that acts to one that does not, and centre distance over all pairs, NaN left
@@ -204,10 +205,10 @@ class StateBarriers:
             x, y = np.ascontiguousarray(P[..., 0]), np.ascontiguousarray(P[..., 1])
             vx, vy = np.ascontiguousarray(V[..., 0]), np.ascontiguousarray(V[..., 1])
             accel = np.asarray(accel_limits, dtype=float)
-            field = (float(sc.width), float(sc.length), float(sc.radius))
             self.h1 = braking.crowd_walls(
-                x, y, vx, vy, accel, acts, *field, float(sc.kappa_low), braking.BETA
-            )
+                x, y, vx, vy, accel, acts, float(sc.width), float(sc.length), float(sc.radius),
+                float(sc.kappa_low), braking.BETA,
+            )  # fmt: skip
         else:
             h1 = playground_rows(
                 P, V, sc.width, sc.length, sc.radius, sc.gamma_playground, sc.kappa_up
@@ -228,13 +229,13 @@ class StateBarriers:
             return
         dx = P[:, :, None, 0] - P[:, None, :, 0]
         dy = P[:, :, None, 1] - P[:, None, :, 1]
-        # sqrt(dx * dx + dy * dy), in place: (C, N, N) arrays are the summary's main cost
+        # sqrt(dx * dx + dy * dy), in place: (C, N, N) arrays are large
         np.multiply(dx, dx, out=dx)
         dx += np.multiply(dy, dy, out=dy)
         self.distance = np.sqrt(dx, out=dx)
         self.distance[:, np.arange(n), np.arange(n)] = np.inf
         if sc.barrier == 'braking':
-            h = braking.crowd_barriers(
+            h = braking.crowd_pairs(
                 np.asarray(ids, dtype=np.int64),
                 x,
                 y,
@@ -243,12 +244,11 @@ class StateBarriers:
                 accel,
                 acts,
                 status == Status.ELIMINATED,
-                *field,
                 float(sc.collision_distance),
                 float(sc.kappa_low),
                 braking.BETA,
                 braking.DIRECTIONS,
-            )[1]
+            )
         else:
             h = self.distance - sc.d0
         self.h2 = np.where(acts[:, :, None] & acts[:, None, :], h, np.nan)
