@@ -6,6 +6,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -14,7 +15,7 @@ import rlgl_doll
 import rlgl_player
 import rlgl_world
 from rlgl_player import braking
-from rlgl_player.kernel_cache import kernel_cache_dir
+from rlgl_player.kernel_cache import KEEP, kernel_cache_dir, prune_kernel_caches
 
 # The pair's barrier in the braking family, by the summary's compiled pass: pair_minima
 # (summary.py) compiles braking.pair_barrier and braking.BETA (braking.py) into its own cache.
@@ -145,3 +146,43 @@ def test_the_cache_directory_follows_every_source_and_only_the_sources(tmp_path,
     assert kernel_cache_dir([a, b]) not in (first, second)
     assert kernel_cache_dir([a]) != kernel_cache_dir([a, b])
     assert kernel_cache_dir([a]) != kernel_cache_dir([b])
+
+
+def test_old_versions_are_pruned_beyond_the_most_recent_and_the_recently_used(tmp_path):
+    """A process deletes the cache directories of other versions beyond the KEEP most recently
+    used, unless used within PRUNE_AFTER, and marks its own as used; nothing else goes."""
+    kernels = tmp_path / 'kernels'
+    hour = 3600.0
+    now = time.time()
+
+    def version(k: int, age: float) -> Path:
+        path = kernels / f'{k:016x}'
+        path.mkdir(parents=True)
+        (path / 'index.nbi').write_text('')
+        os.utime(path, (now - age, now - age))
+        return path
+
+    recent = [version(k, 60.0 * k) for k in range(1, 7)]  # used minutes ago: all kept
+    stale = [version(k, hour * (k - 5)) for k in range(7, 10)]  # unused for 2 to 4 hours
+    others = [kernels / 'notes', kernels / f'{99:016x}.tar']  # not the kernel cache's
+    others[0].mkdir()
+    others[1].write_text('')
+    for path in others:
+        os.utime(path, (now - 100 * hour, now - 100 * hour))
+    current = kernel_cache_dir(rlgl_player.KERNEL_SOURCES).name
+    version(int(current, 16), 100 * hour)  # this version's, last used days ago
+    subprocess.run(
+        [sys.executable, '-c', WHERE_KERNELS_GO.format(package='rlgl_player')],
+        env={**os.environ, 'RLGL_KERNEL_CACHE': str(kernels)},
+        check=True,
+        capture_output=True,
+    )
+    assert all(path.exists() for path in recent + others)
+    assert not any(path.exists() for path in stale)
+    assert time.time() - (kernels / current).stat().st_mtime < hour  # marked as used
+    # Only the KEEP most recently used stay once every other version is old.
+    for k, path in enumerate(recent, 1):  # the same order, all unused for over 2 hours
+        os.utime(path, (now - 2 * hour - 60.0 * k, now - 2 * hour - 60.0 * k))
+    deleted = prune_kernel_caches(kernels / current)
+    assert sorted(deleted) == sorted(recent[KEEP:]) and len(deleted) == len(recent) - KEEP
+    assert all(path.exists() for path in recent[:KEEP] + others)
