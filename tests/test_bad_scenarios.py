@@ -30,10 +30,12 @@ from hypothesis import strategies as st
 
 from rlgl_player.params import MAX_ROBOTS
 from rlgl_world.core.engine import run_game
+from rlgl_world.core.referee import Referee, Status
 from rlgl_world.core.scenario import Scenario
 from rlgl_world.core.scenario_file import (
     MAX_TEXT,
     load_scenario,
+    scenario_from_dict,
     scenario_from_file,
     scenario_from_text,
     scenario_to_dict,
@@ -487,3 +489,83 @@ def test_load_scenario_command_line_overrides_are_checked_too():
         load_scenario(robots=0)
     with pytest.raises(ValueError, match='duration'):
         load_scenario(duration=float('nan'))
+
+
+# A time on its step's time, off it by a float's rounding, or by more than TIME_TOL.
+OFF_THE_STEP = st.one_of(st.just(0.0), st.floats(-3e-9, 3e-9), st.floats(-1e-6, 1e-6))
+
+
+@given(
+    steps=st.integers(1, 10**7),
+    offset=OFF_THE_STEP,
+    dt=st.sampled_from([0.01, 0.005, 0.001, 0.02]),
+)
+def test_a_duration_is_refused_or_ends_the_engine_and_the_world_on_one_step(steps, offset, dt):
+    """The engine plays n_steps; the world ends at the first t = k dt the referee calls over. A
+    duration off its step by more than TIME_TOL (80.000000005) once ended them a step apart."""
+    duration = steps * dt + offset
+    try:
+        scenario = scenario_from_dict({'n_robots': 1, 'dt': dt, 'duration': duration})
+    except ValueError as exc:
+        assert 'duration' in str(exc)
+        return
+    referee = Referee(scenario.schedule, scenario.finish_y, scenario.speed_tol, duration)
+    at_rest, playing = np.zeros((1, 2)), np.array([Status.PLAYING])
+    k = scenario.n_steps
+    assert referee.game_over(k * dt, at_rest, playing)
+    assert not referee.game_over((k - 1) * dt, at_rest, playing)
+
+
+@given(steps=st.integers(101, 9000), offset=OFF_THE_STEP)
+def test_a_schedule_time_is_refused_or_switches_the_light_on_its_step(steps, offset):
+    """A red at 7.000000005 was accepted and lit at 7.01."""
+    red = steps * 0.01 + offset
+    schedule = {'green': [0, 100], 'red': [red, 'inf']}
+    try:
+        scenario = scenario_from_dict({'n_robots': 1, 'schedule': schedule, 'duration': 120})
+    except ValueError as exc:
+        assert 'schedule time' in str(exc)
+        return
+    assert scenario.schedule.phase_at((steps - 1) * 0.01).green
+    assert not scenario.schedule.phase_at(steps * 0.01).green
+
+
+def test_a_duration_of_no_whole_step_is_refused():
+    with pytest.raises(ValueError, match=r'duration 1e-10: shorter than one control period'):
+        scenario_from_text('duration: 1.0e-10')
+
+
+@pytest.mark.parametrize(
+    'text, key',
+    [
+        ('seed: 1\nseed: 2', "'seed'"),
+        ('overrides: {3: {kappa: 0.1}, 3: {kappa: 0.2}}', '3'),
+        ('overrides: {3: {kappa: 0.1, kappa: 0.2}}', "'kappa'"),
+    ],
+)
+def test_a_key_given_twice_is_refused_naming_it(text, key):
+    """PyYAML keeps the last of two equal keys without a word."""
+    with pytest.raises(ValueError, match=f'found the key {key} twice'):
+        scenario_from_text(text)
+
+
+def test_a_field_is_one_rules_whichever_keys_a_scenario_gives():
+    """n_robots 30.0 is 30 robots, on their field; a file that sets the width (the paper's
+    scenario, written out) gets the columns of the strips it holds, not more (--scenario
+    scenarios/paper.yaml --robots 23 was refused for a slot_columns = 10 that nobody wrote)."""
+    assert scenario_from_text('n_robots: 30.0') == scenario_from_text('n_robots: 30')
+    paper = Path(__file__).resolve().parents[1] / 'scenarios' / 'paper.yaml'
+    for document, field in [
+        ({'n_robots': 23}, (10.0, 10)),
+        ({'n_robots': 23, 'width': 5.0}, (5.0, 5)),
+        ({'n_robots': 40, 'width': 10.0}, (10.0, 10)),
+        ({'n_robots': 40, 'width': 12.0}, (12.0, 10)),
+        ({'n_robots': 40, 'slot_columns': 10}, (10.0, 10)),
+        ({'n_robots': 30, 'slot_columns': 7}, (10.0, 7)),
+        ({'n_robots': 3, 'width': 1.0e6}, (1.0e6, 5)),
+        ({'n_robots': 23, 'width': 8.0, 'slot_columns': 6}, (8.0, 6)),
+    ]:
+        scenario = scenario_from_dict(document)
+        assert (scenario.width, scenario.slot_columns) == field, document
+    scenario = load_scenario(paper, robots=23)
+    assert (scenario.n_robots, scenario.width, scenario.slot_columns) == (23, 5.0, 5)

@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rlgl_doll.schedule import Schedule
+from rlgl_doll.schedule import TIME_TOL, Schedule
 from rlgl_doll.values import shown
 from rlgl_player.params import (
     GameConstants,
@@ -79,15 +79,19 @@ _STRIP_WIDTH = 5.0
 _STRIP_SLOT_COLUMNS = 5
 
 
-def field_for(n_robots: int) -> dict:
+def field_for(n_robots: int, width: float | None = None) -> dict:
     """The field of a game of n_robots, by one rule: ``k = ceil(N / 22)`` strips side by side,
     each the paper's (L_x = 5 m, 5 parking columns); so L_x = 5 k and slot_columns = 5 k, while
     L_y, G_y, the start rows and the slot rows stay the paper's. k = 1 up to 22 robots: the
     paper's layout exactly. The staggered start then fills 4 rows for any N (the paper's rows of 6
     and 5 become rows of about 6.3 k), every parking grid holds 35 k >= N robots, and the
-    density at the start is the paper's. A scenario that sets width or slot_columns keeps them.
+    density at the start is the paper's. A scenario that sets width or slot_columns keeps them;
+    the columns of a width it sets are those of the strips it holds, k at most (the paper's
+    scenario written out, width 5, with 23 robots: 5 columns, not the 10 of a 10 m field).
     """
     strips = max(1, math.ceil(int(n_robots) / ROBOTS_PER_STRIP))
+    if width is not None:
+        strips = max(1, min(strips, math.floor(width / _STRIP_WIDTH)))
     return {'width': _STRIP_WIDTH * strips, 'slot_columns': _STRIP_SLOT_COLUMNS * strips}
 
 
@@ -185,7 +189,10 @@ class Scenario(GameConstants):
             object.__setattr__(self, name, (float(rng[0]), float(rng[1])))
 
     def _check_times(self) -> None:
-        """Every schedule time and the duration a whole number of control periods."""
+        """Every schedule time and the duration a whole number of control periods, within the
+        TIME_TOL by which the schedule and the referee place a time on its step (a time further
+        from it would fall on the step after, and the engine, which counts the steps, and the
+        world, which compares times, would end a game apart); the duration at least one."""
         if not isinstance(self.schedule, Schedule):
             raise ValueError(f'schedule = {shown(self.schedule)}: must be a Schedule')
         for name, value in [('duration', self.duration)] + [
@@ -197,10 +204,14 @@ class Scenario(GameConstants):
                     f'{name} {value!r}: {steps:.3g} control periods of dt = {self.dt!r}, '
                     f'more than 2^53'
                 )
-            if abs(steps - round(steps)) > 1e-6:
+            if abs(steps - round(steps)) > 1e-6 or abs(round(steps) * self.dt - value) > TIME_TOL:
                 raise ValueError(
-                    f'dt = {self.dt!r}: does not divide {name} {value!r} ({steps:.6f} steps)'
+                    f'dt = {self.dt!r}: does not divide {name} {value!r} ({steps!r} steps)'
                 )
+        if round(self.duration / self.dt) < 1:
+            raise ValueError(
+                f'duration {self.duration!r}: shorter than one control period (dt = {self.dt!r})'
+            )
 
     def _check_overrides(self) -> None:
         if not isinstance(self.overrides, dict):

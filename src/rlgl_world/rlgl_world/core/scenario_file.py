@@ -8,6 +8,7 @@ names the key (and the file, for a file).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import stat
 from dataclasses import fields
@@ -61,10 +62,14 @@ def scenario_from_dict(d: Any) -> Scenario:
         raise ValueError(f'scenario: unknown key(s) {unknown}')
     kw = dict(d)
     n = kw.get('n_robots', 22)
-    if isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= MAX_ROBOTS:
-        # the field grows with the game: keys the document leaves out follow the rule (any other
-        # n_robots is refused by name when the Scenario checks it)
-        kw = {**field_for(n), **kw}
+    number = isinstance(n, (int, float)) and not isinstance(n, bool)
+    if number and 1 <= n <= MAX_ROBOTS and float(n).is_integer():
+        # the field grows with the game (30.0 robots are 30) where the document leaves it out
+        # (any other n_robots is refused by name when the Scenario checks it)
+        width = kw.get('width')
+        number = isinstance(width, (int, float)) and not isinstance(width, bool)
+        width = width if number and abs(width) < 2**53 else None  # else refused by its name
+        kw = {**field_for(int(n), width), **kw}
     if 'schedule' in kw:
         kw['schedule'] = Schedule.from_dict(kw['schedule'])
     for name in _RANGES:
@@ -87,12 +92,34 @@ def scenario_from_dict(d: Any) -> Scenario:
 MAX_TEXT = 1_000_000
 
 
+class _Loader(yaml.SafeLoader):
+    """yaml.safe_load's loader, refusing a mapping that gives one key twice: PyYAML would keep
+    the last one without a word (two `seed:` lines, an override written twice)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value if isinstance(node, yaml.MappingNode) else ():
+            if key_node.tag == 'tag:yaml.org,2002:merge':
+                continue  # `<<:` merges, whose keys the mapping's own may override
+            key = self.construct_object(key_node, deep=True)
+            with contextlib.suppress(TypeError):  # unhashable: refused as such by PyYAML
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        'while reading a mapping',
+                        node.start_mark,
+                        f'found the key {shown(key)} twice',
+                        key_node.start_mark,
+                    )
+                seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
 def _parse(text: str):
     """The YAML document of a scenario's text."""
     if len(text) > MAX_TEXT:
         raise ValueError(f'{len(text)} characters: longer than any scenario ({MAX_TEXT})')
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_Loader)  # noqa: S506 (_Loader is a SafeLoader)
     except yaml.YAMLError as exc:
         raise ValueError(f'not valid YAML ({exc})') from None
     except RecursionError:  # PyYAML's composer recurses once per nesting level
