@@ -252,15 +252,25 @@ def test_a_sigterm_to_the_bench_alone_ends_the_game_it_measures(tmp_path):
     assert not list(temporary.glob('rlgl-bench-*')), 'the run left its temporary folder'
 
 
-def test_bench_refuses_a_bad_repeat_count(tmp_path):
+@pytest.mark.parametrize(
+    'args, message',
+    [
+        (['--repeats', '0'], '--repeats 0: must be >= 1'),
+        # each once passed the checks and raised in the middle of the bench
+        (['--scaling-duration', '0.015'], '--scaling-duration 0.015: dt = 0.01: does not divide'),
+        (['--scaling-duration', 'nan'], 'argument --scaling-duration: nan: must be'),
+    ],
+)
+def test_bench_refuses_bad_arguments_naming_them(tmp_path, args, message):
     result = subprocess.run(
-        [sys.executable, '-m', 'rlgl_world.cli', 'bench', '--repeats', '0'],
+        [sys.executable, '-m', 'rlgl_world.cli', 'bench', *args, '--out', str(tmp_path / 'r')],
         capture_output=True,
         text=True,
         timeout=60,
     )
     assert result.returncode == 2
-    assert '--repeats 0: must be >= 1' in result.stderr
+    assert message in result.stderr
+    assert 'Traceback' not in result.stderr and not (tmp_path / 'r').exists()
 
 
 def test_bench_refuses_a_bad_robot_count(tmp_path):

@@ -78,6 +78,22 @@ def drawn(bag, tmp_path_factory):
     return out, result.stdout
 
 
+def test_a_figures_folder_that_cannot_be_written_is_refused_before_the_bag_is_read(tmp_path):
+    """Once FileExistsError's traceback, after the whole bag was read."""
+    taken = tmp_path / 'a_file'
+    taken.write_text('kept')
+    result = subprocess.run(
+        [*(sys.executable, '-m', 'rlgl_world.cli', 'analyze'), str(tmp_path / 'no_bag')]
+        + ['--figures', str(taken)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 2 and 'Traceback' not in result.stderr
+    assert f'--figures {taken}: not a directory that can be written' in result.stderr
+    assert taken.read_text() == 'kept'
+
+
 def pixels(path):
     return np.asarray(Image.open(path).convert('RGB')).astype(int)
 

@@ -375,7 +375,11 @@ def test_a_player_that_raises_is_faulted_at_once_with_the_message(tmp_path, proc
     [
         (['--robots', '0'], 'n_robots'),
         (['--processes', '0'], '--processes 0'),
-        (['--realtime', '-1'], '--realtime -1'),
+        (['--realtime', '-1'], 'argument --realtime: -1: must be'),
+        (['--realtime', 'nan'], 'argument --realtime: nan'),  # once: no pacing, silently
+        (['--step-timeout', 'nan'], 'argument --step-timeout: nan'),  # once: never fired
+        (['--step-timeout', '0'], 'argument --step-timeout: 0: must be a finite number > 0'),
+        (['--join-timeout', 'inf'], 'argument --join-timeout: inf'),
         (['--scenario', '/nonexistent/game.yaml'], '/nonexistent/game.yaml'),
     ],
 )

@@ -110,3 +110,21 @@ def test_replay_refuses_a_file_that_is_not_a_bag(tmp_path):
     assert result.returncode == 2
     assert f'{fake}: not an MCAP file' in result.stderr
     assert 'Traceback' not in result.stderr
+
+
+def test_a_wait_of_any_length_hears_a_stop_at_once():
+    """--rate 1e-300 once made the wait between two messages overflow time.sleep, and a slow
+    rate's gap of hours kept Ctrl-C waiting for it."""
+    import signal
+    import threading
+    import time
+
+    from rlgl_world.ros.launcher import StopRequested, StopSignals
+    from rlgl_world.ros.replay import _wait_until
+
+    with StopSignals.installed():
+        threading.Timer(0.3, signal.raise_signal, (signal.SIGINT,)).start()
+        start = time.monotonic()
+        with pytest.raises(StopRequested):
+            _wait_until(float('inf'))
+        assert time.monotonic() - start < 2.0

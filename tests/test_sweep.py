@@ -154,6 +154,13 @@ def test_an_existing_out_file_is_never_overwritten(tmp_path, capsys):
     assert 'exists already' in capsys.readouterr().err and out.read_text() == 'kept\n'
 
 
+def test_an_out_file_that_cannot_be_made_is_refused_by_name_before_any_game(tmp_path, capsys):
+    out = tmp_path / 'no_such_folder' / 'games.jsonl'  # once: FileNotFoundError's traceback
+    assert main(['--seeds', '1', '--out', str(out), '--no-progress']) == 2
+    err = capsys.readouterr().err
+    assert f'--out {out}: cannot be written (No such file or directory)' in err
+
+
 @pytest.mark.parametrize(
     'signum, whole_group, returncode',
     [(signal.SIGTERM, False, 143), (signal.SIGINT, True, 130)],

@@ -3,6 +3,7 @@
 import argparse
 import json
 import sys
+import tempfile
 from pathlib import Path
 
 from rlgl_world.core.summary import format_summary, summarize
@@ -26,6 +27,17 @@ def main(argv=None) -> int:
     )
     parser.add_argument('--no-gif', action='store_true', help='with --figures: skip the animation')
     args = parser.parse_args(argv)
+    if args.figures:  # before the bag, whose reading can take minutes
+        try:
+            Path(args.figures).mkdir(parents=True, exist_ok=True)
+            tempfile.TemporaryFile(dir=args.figures).close()
+        except OSError as exc:
+            print(
+                f'rlgl analyze: --figures {args.figures}: not a directory that can be written '
+                f'({exc.strerror or exc})',
+                file=sys.stderr,
+            )
+            return 2
     try:
         game = load(args.bag)
     except BadBag as exc:

@@ -14,7 +14,7 @@ import contextlib
 import sys
 from pathlib import Path
 
-from rlgl_world.cli.options import add_foxglove_argument
+from rlgl_world.cli.options import MAX_WAIT_S, add_foxglove_argument, number
 
 VERBS = ('info', 'play')
 
@@ -45,22 +45,18 @@ def play_main(argv=None, prog: str = 'rlgl bag play') -> int:
     parser.add_argument('bag', help='bag directory (or its .mcap file)')
     parser.add_argument(
         '--rate',
-        type=float,
+        type=number(),
         default=1.0,
         help='times simulation time (default 1; 0: as fast as possible)',
     )
     parser.add_argument(
         '--delay',
-        type=float,
+        type=number(hi=MAX_WAIT_S),
         default=1.0,
         help='wall seconds to wait for subscribers first (default 1)',
     )
     add_foxglove_argument(parser, 'serve what is replayed to Foxglove too')
     args = parser.parse_args(argv)
-    for name in ('rate', 'delay'):
-        if getattr(args, name) < 0:
-            print(f'{prog}: --{name} {getattr(args, name)}: must be >= 0', file=sys.stderr)
-            return 2
 
     from rlgl_world.offline.bag_types import BadBag, iter_raw_messages, recorded_topics
     from rlgl_world.ros.foxglove_bridge import FoxgloveBridge, bag_channels, parse_address

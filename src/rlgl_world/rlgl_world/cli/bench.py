@@ -48,6 +48,7 @@ import threading
 import time
 from pathlib import Path
 
+from rlgl_world.cli.options import number
 from rlgl_world.core.engine import run_game
 from rlgl_world.core.scenario_file import load_scenario
 from rlgl_world.ros.launcher import StopSignals, end_cause, end_with_parent, play_game
@@ -240,7 +241,7 @@ def main(argv=None) -> int:
     )
     parser.add_argument(
         '--scaling-duration',
-        type=float,
+        type=number(above=True),
         help='simulated seconds of every scaling run (default: the whole game at 22 robots, '
         '10 s at 100, 3 s at 456)',
     )
@@ -281,10 +282,14 @@ def main(argv=None) -> int:
         scaling = [int(n) for n in args.scaling.split(',')]
         for n in scaling:
             load_scenario(robots=n, duration=1.0)
-        if args.scaling_duration is not None and not args.scaling_duration > 0:
-            raise ValueError(f'--scaling-duration {args.scaling_duration}: must be > 0')
     except ValueError as exc:
         print(f'rlgl bench: --scaling {args.scaling}: {exc}', file=sys.stderr)
+        return 2
+    try:
+        if args.scaling_duration is not None:  # every scaling run's scenario takes it
+            load_scenario(duration=args.scaling_duration)
+    except ValueError as exc:
+        print(f'rlgl bench: --scaling-duration {args.scaling_duration}: {exc}', file=sys.stderr)
         return 2
     return speed(
         scenario,

@@ -1,8 +1,14 @@
 """Options that several commands share."""
 
+import argparse
+import math
 import re
 
 from rlgl_world.ros.foxglove_bridge import DEFAULT_ADDRESS
+
+#: The longest wait an option may ask for, s (a day): time.sleep and the deadlines of longer
+#: ones overflow, and none is meant.
+MAX_WAIT_S = 86400.0
 
 
 def add_foxglove_argument(parser, what: str) -> None:
@@ -45,8 +51,27 @@ def check_ids_of(ids, robot_ids, option: str) -> None:
 def add_join_timeout_argument(parser, default: float) -> None:
     parser.add_argument(
         '--join-timeout',
-        type=float,
+        type=number(above=True, hi=MAX_WAIT_S),
         default=default,
         metavar='S',
         help=f'wall seconds to wait for the other host (default {default:g})',
     )
+
+
+def number(lo: float = 0.0, *, above: bool = False, hi: float = math.inf):
+    """An argparse type: a finite float at least lo (above lo if `above`) and at most hi; any
+    other value is refused naming it (float() takes 'nan' and 'inf', which pass a bare
+    `< 0` check: a NaN timeout never fires, a NaN rate never paces)."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+        if not math.isfinite(value) or not (value > lo if above else value >= lo) or value > hi:
+            bounds = f'{">" if above else ">="} {lo:g}'
+            bounds += f' and <= {hi:g}' if hi < math.inf else ''
+            raise argparse.ArgumentTypeError(f'{text}: must be a finite number {bounds}')
+        return value
+
+    return parse

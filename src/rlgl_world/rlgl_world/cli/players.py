@@ -28,8 +28,6 @@ def main(argv=None) -> int:
     StopSignals.install()
     try:
         ids = player_ids(args.ids, 'IDS')
-        if not args.join_timeout > 0:  # also NaN
-            raise ValueError(f'--join-timeout {args.join_timeout}: must be > 0')
         expected = None if args.scenario is None else scenario_from_file(args.scenario)
     except ValueError as exc:
         print(f'rlgl players: {exc}', file=sys.stderr)

@@ -11,9 +11,11 @@ from rclpy.utilities import remove_ros_args
 
 from rlgl_player.params import BARRIERS
 from rlgl_world.cli.options import (
+    MAX_WAIT_S,
     add_foxglove_argument,
     add_join_timeout_argument,
     check_ids_of,
+    number,
     player_ids,
 )
 from rlgl_world.cli.progress import progress_for
@@ -63,14 +65,14 @@ def main(argv=None) -> int:
     )
     parser.add_argument(
         '--realtime',
-        type=float,
+        type=number(),
         default=0.0,
         metavar='FACTOR',
         help='pace simulation time at FACTOR x the wall clock (default 0: as fast as possible)',
     )
     parser.add_argument(
         '--step-timeout',
-        type=float,
+        type=number(above=True, hi=MAX_WAIT_S),
         default=10.0,
         help='wall seconds the world waits for a command before the fault policy (default 10)',
     )
@@ -103,18 +105,12 @@ def main(argv=None) -> int:
                 f'--processes {args.processes}: must be between 1 and the number of robots '
                 f'({scenario.n_robots})'
             )
-        if args.realtime < 0:
-            raise ValueError(f'--realtime {args.realtime}: must be >= 0')
-        if args.step_timeout <= 0:
-            raise ValueError(f'--step-timeout {args.step_timeout}: must be > 0')
         remote = []
         if args.remote_players is not None:
             remote = player_ids(args.remote_players, '--remote-players')
             check_ids_of(
                 remote, [p.robot_id for p in scenario.player_params()], '--remote-players'
             )
-        if not args.join_timeout > 0:  # also NaN
-            raise ValueError(f'--join-timeout {args.join_timeout}: must be > 0')
         out_dir = Path(args.out) if args.out else default_out_dir(scenario)
         foxglove = parse_address(args.foxglove) if args.foxglove is not None else None
     except ValueError as exc:

@@ -7,7 +7,6 @@ import multiprocessing
 import os
 import signal
 import sys
-from pathlib import Path
 
 from tqdm import tqdm
 
@@ -63,8 +62,20 @@ def main(argv=None) -> int:
             raise ValueError(f'--processes {args.processes}: must be >= 1')
         for barrier in families:  # a bad scenario or --robots is refused before any game
             load_scenario(args.scenario, 0, args.robots, None, barrier)
-        if args.out and Path(args.out).exists():
-            raise ValueError(f'--out {args.out}: exists already (a sweep never overwrites one)')
+        # 'x': a file that exists, or appears meanwhile, is never overwritten
+        out = open(args.out, 'x', encoding='utf-8') if args.out else None  # noqa: SIM115
+    except FileExistsError:
+        print(
+            f'rlgl sweep: --out {args.out}: exists already (a sweep never overwrites one)',
+            file=sys.stderr,
+        )
+        return 2
+    except OSError as exc:
+        print(
+            f'rlgl sweep: --out {args.out}: cannot be written ({exc.strerror or exc})',
+            file=sys.stderr,
+        )
+        return 2
     except ValueError as exc:
         print(f'rlgl sweep: {exc}', file=sys.stderr)
         return 2
@@ -72,7 +83,6 @@ def main(argv=None) -> int:
     order = sorted(families, key=lambda b: b != 'braking')
     tasks = [(b, seed, args.robots, args.scenario) for b in order for seed in range(args.seeds)]
     records = []
-    out = open(args.out, 'w', encoding='utf-8') if args.out else None  # noqa: SIM115
     bar = tqdm(total=len(tasks), unit='game', desc='sweep', disable=args.no_progress)
     try:
         # a worker forks with the recording handler, harmless, until its initializer runs

@@ -15,6 +15,7 @@ import argparse
 import sys
 import time
 
+from rlgl_world.cli.options import MAX_WAIT_S, number
 from rlgl_world.ros.echo import TRUNCATE_LENGTH
 
 VERBS = ('list', 'echo', 'hz')
@@ -33,7 +34,7 @@ def _topic_argument(parser) -> None:
     parser.add_argument('topic', help="absolute topic name, e.g. '/doll/light'")
     parser.add_argument(
         '--timeout',
-        type=float,
+        type=number(hi=MAX_WAIT_S),
         default=5.0,
         metavar='S',
         help='seconds to wait for the topic to appear on the graph (default 5)',
@@ -43,8 +44,6 @@ def _topic_argument(parser) -> None:
 def _check_topic(parser, args) -> None:
     if not args.topic.startswith('/'):
         parser.error(f'topic {args.topic!r} must be absolute (start with "/")')
-    if args.timeout < 0:
-        parser.error(f'--timeout {args.timeout}: must be >= 0')
 
 
 def _find_type(probe, prog: str, topic: str, timeout: float):
@@ -82,14 +81,12 @@ def list_main(argv=None, prog: str = 'rlgl topic list') -> int:
     )
     parser.add_argument(
         '--spin-time',
-        type=float,
+        type=number(hi=MAX_WAIT_S),
         default=3.0,
         metavar='S',
         help='longest wait for discovery to settle, in seconds (default 3)',
     )
     args = parser.parse_args(argv)
-    if args.spin_time < 0:
-        parser.error(f'--spin-time {args.spin_time}: must be >= 0')
     from rlgl_world.ros.graph import GraphProbe
 
     with GraphProbe('topic_list') as probe:

@@ -25,10 +25,14 @@ class Rate(NamedTuple):
     window: int  # intervals
 
 
+#: The most intervals a rate is computed over (each is kept, and a report sums them all).
+MAX_WINDOW = 10_000_000
+
+
 class RateMeter:
     def __init__(self, window: int = 10000):
-        if window < 1:
-            raise ValueError(f'--window {window}: must be at least 1')
+        if not 1 <= window <= MAX_WINDOW:
+            raise ValueError(f'--window {window}: must be between 1 and {MAX_WINDOW}')
         self._times = collections.deque(maxlen=window + 1)
 
     def add(self, t: float) -> None:

@@ -48,20 +48,26 @@ def replay(topics: dict, messages: list, rate: float, delay: float, on_publish=N
             )
             for topic, (msgtype, profiles) in topics.items()
         }
-        time.sleep(delay)
+        _wait_until(time.monotonic() + delay)
         wall0, stamp0 = time.monotonic(), messages[0].timestamp
         for message in messages:
             if rate > 0:
-                wait = wall0 + (message.timestamp - stamp0) * 1e-9 / rate - time.monotonic()
-                if wait > 0:
-                    time.sleep(wait)
+                _wait_until(wall0 + (message.timestamp - stamp0) * 1e-9 / rate)
             publishers[message.topic].publish(message.data)
             if on_publish is not None:
                 on_publish(message.topic, message.data, message.timestamp)
             StopSignals.check()
         # Give subscribers time to take the last messages before the publishers go away.
-        time.sleep(delay)
+        _wait_until(time.monotonic() + delay)
         return (messages[-1].timestamp - stamp0) * 1e-9
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+def _wait_until(due: float) -> None:
+    """Sleep until time.monotonic() reaches due (inf: until stopped), hearing a stop request
+    (StopSignals) within 0.1 s: a slow rate's gap between two messages can be hours."""
+    while (left := due - time.monotonic()) > 0:
+        time.sleep(min(left, 0.1))
+        StopSignals.check()
