@@ -322,3 +322,42 @@ def test_end_to_end(tmp_path, rec):
         result = cli(command, str(junk))
         assert result.returncode == 2 and 'not an MCAP file' in result.stderr, result.stderr
         assert str(junk) in result.stderr and 'Traceback' not in result.stderr
+
+
+def commands(*rows):
+    """Recorded commands as load() keeps them: (columns, topic robots, bag positions), from
+    rows (topic robot, claimed id, step, ux, game_id) in bag order (positions 1, 2, ...)."""
+    from rlgl_world.offline.recording import COMMAND_COLUMNS
+
+    c = {name: np.zeros(len(rows)) for name in COMMAND_COLUMNS}
+    robots = np.array([row[0] for row in rows])
+    for name, k in (('id', 1), ('step', 2), ('ux', 3), ('game_id', 4)):
+        c[name] = np.array([row[k] for row in rows], dtype=float)
+    return c, robots, np.arange(1, len(rows) + 1)
+
+
+@pytest.mark.parametrize(
+    'rows, faults, taken',
+    [
+        # robot, id, step, ux, game: every one of the game's commands, on time
+        ([(1, 1, 0, 0.1, 7), (2, 2, 0, 0.2, 7), (1, 1, 1, 0.1, 7)], {}, [1, 1, 1]),
+        # robot 2 faulted (bag position 3) before its command for that step came
+        ([(1, 1, 5, 0.1, 7), (2, 2, 4, 0.2, 7), (2, 2, 5, 0.2, 7)], {2: 3}, [1, 1, 0]),
+        # a second command of a step (a forged one, or a duplicate): the first is taken
+        ([(3, 3, 2, 0.1, 7), (3, 3, 2, 0.9, 7)], {}, [1, 0]),
+        # a command claiming another robot is refused (its robot faulted), and never filed
+        # under the one it claims
+        ([(3, 5, 2, 0.1, 7), (5, 5, 2, 0.2, 7), (3, 3, 2, 0.3, 7)], {3: 4}, [0, 1, 0]),
+        # a command of another game on the same topics, before the game's own
+        ([(1, 1, 0, 0.5, 8), (1, 1, 0, 0.1, 7)], {}, [0, 1]),
+        # a u that is not finite is refused
+        ([(1, 1, 0, np.nan, 7), (1, 1, 0, 0.1, 7)], {1: 3}, [0, 0]),
+    ],
+    ids=['on time', 'late', 'second', 'claims another', 'another game', 'not finite'],
+)
+def test_the_commands_analysed_are_the_ones_the_world_took(rows, faults, taken):
+    """A bag holds every command sent; the world takes only some (world_node._on_command)."""
+    from rlgl_world.offline.recording import accepted_commands
+
+    c, robots, order = commands(*rows)
+    assert accepted_commands(c, robots, order, 7, faults).tolist() == [bool(t) for t in taken]

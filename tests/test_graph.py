@@ -341,6 +341,55 @@ sys.meta_path.insert(0, FailingPlayer())
 """
 
 
+#: As FAILING_PLAYER: robot 2's act at t = 1 s takes 2 s, once; it then answers late.
+SLOW_PLAYER = FAILING_PLAYER.replace('FailingPlayer', 'SlowPlayer').replace(
+    """            def act_failing_for_robot_2(self, t, crowd, i):
+                if self.params.robot_id == 2 and t >= 1.0:
+                    raise ZeroDivisionError('robot 2 divided by zero')
+                return act(self, t, crowd, i)
+
+            module.Player.act = act_failing_for_robot_2
+""",
+    """            def act_slowly_once_for_robot_2(self, t, crowd, i):
+                if self.params.robot_id == 2 and abs(t - 1.0) < 1e-9:
+                    import time
+                    time.sleep(2.0)
+                return act(self, t, crowd, i)
+
+            module.Player.act = act_slowly_once_for_robot_2
+""",
+)
+
+
+def test_a_command_too_late_is_recorded_and_analysed_as_not_taken(tmp_path):
+    """The world faults a robot whose command is late and brakes it itself; the command, when it
+    comes, is in the bag (all that was sent is), but ./rlgl analyze once took it for the one
+    applied: its u and QP status at that step, and a summary other than the game's own."""
+    assert SLOW_PLAYER != FAILING_PLAYER and 'time.sleep(2.0)' in SLOW_PLAYER
+    (tmp_path / 'site').mkdir()
+    (tmp_path / 'site' / 'sitecustomize.py').write_text(SLOW_PLAYER)
+    env = {**os.environ, 'PYTHONPATH': f'{tmp_path / "site"}:{os.environ["PYTHONPATH"]}'}
+    out = tmp_path / 'bag'
+    process = launch(
+        out,
+        *('--robots', '4', '--duration', '4', '--processes', '2', '--step-timeout', '0.5'),
+        *('--realtime', '1'),  # the game goes on while the late command is on its way
+        env=env,
+    )
+    stdout, stderr = process.communicate(timeout=120)
+    assert process.returncode == 0, stderr
+    rec = recording.load(out)
+    faulted = {v.robot_id: v for v in rec.verdicts_of(VerdictKind.FAULT)}
+    assert faulted[2].step == 100 and 'no command in 0.5 s' in faulted[2].reason
+    from rlgl_world.offline.bag_types import iter_raw_messages
+
+    late = [m for m in iter_raw_messages(out) if m.topic == '/player_02/cmd']
+    assert len(late) == 101, 'the late command for step 100 is recorded, and no other after'
+    k, i = list(rec.steps).index(100), list(rec.ids).index(2)
+    assert rec.qp_status[k, i] == -1 and np.isnan(rec.u[k, i]).all()
+    assert game_lines(stdout) == game_lines(format_summary(summarize(rec)))
+
+
 @pytest.mark.parametrize('processes', [1, 2], ids=['in-process', 'in-a-worker'])
 def test_a_player_that_raises_is_faulted_at_once_with_the_message(tmp_path, processes):
     """A player whose step raises reports the exception's message and acts no more; the world

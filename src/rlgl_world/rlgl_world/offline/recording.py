@@ -2,7 +2,8 @@
 
 The bag carries its own message definitions, and a bag whose recorder was killed (or whose
 file was cut or damaged) is read up to its last readable message: ``complete`` is then False
-and ``notes`` says what was wrong.
+and ``notes`` says what was wrong. The bag holds every command sent; the Trajectory has those the
+world took (``accepted_commands``), as the game's own summary counts them.
 """
 
 from __future__ import annotations
@@ -13,12 +14,12 @@ from pathlib import Path
 import numpy as np
 
 from rlgl_doll import topics
-from rlgl_world.core.referee import Verdict
+from rlgl_world.core.referee import Verdict, VerdictKind
 from rlgl_world.core.scenario_file import scenario_from_text
 from rlgl_world.core.trajectory import H_FIELDS, Trajectory
 from rlgl_world.offline.bag_types import BadBag, iter_raw_messages, typestore_from_bag
 
-__all__ = ['BadBag', 'load', 'light_at']
+__all__ = ['BadBag', 'accepted_commands', 'load', 'light_at']
 
 #: The note of a bag directory without metadata.yaml: its recorder never closed it.
 NO_METADATA = 'no metadata.yaml: the recording was cut off (recorder killed, or its disk full?)'
@@ -62,7 +63,7 @@ def _load(bag: Path) -> Trajectory:
     if bag.is_dir() and not (bag / 'metadata.yaml').exists():
         notes.insert(0, NO_METADATA)
     states, verdicts, lights = found.states, found.verdicts, found.lights
-    commands = found.command_columns()
+    commands, robots, order = found.command_columns()
     scenario_yaml = found.scenario_yaml
     if not states:
         raise BadBag(
@@ -109,10 +110,11 @@ def _load(bag: Path) -> Trajectory:
     s = np.searchsorted(traj.steps, c['step'])
     s_ok = s < len(steps)
     s_ok[s_ok] = traj.steps[s[s_ok]] == c['step'][s_ok]
-    index_of = np.full(int(max(ids.max(), c['id'].max(initial=0))) + 1, -1)
+    index_of = np.full(int(max(ids.max(), robots.max(initial=0))) + 1, -1)
     index_of[ids] = np.arange(len(ids))
-    i = index_of[c['id'].astype(int)]
-    keep = s_ok & (i >= 0)  # not: a command for a state that did not reach the disk
+    i = index_of[robots]
+    # not: a command for a state that did not reach the disk, or one the world did not take
+    keep = s_ok & (i >= 0) & accepted_commands(c, robots, order, games[0], found.fault_order)
     s, i = s[keep], i[keep]
     for name in ('mode', 'qp_status', 'qp_iterations', 'light', 'phase', 'solve_time', 'act_time'):
         getattr(traj, name)[s, i] = c[name][keep]
@@ -122,8 +124,33 @@ def _load(bag: Path) -> Trajectory:
     return traj
 
 
+def accepted_commands(c: dict, robots, order, game_id: int, fault_order: dict) -> np.ndarray:
+    """Which recorded commands the world took, as it takes them (world_node._on_command): on
+    each robot's topic (``robots``), of the game's own, the first one of each step is taken if it
+    claims that robot, has a finite u and comes before the robot's FAULT verdict in the bag
+    (``order``, ``fault_order``: positions in the bag, as the world recorded them). So a command
+    of a robot the world had already faulted (it came too late), the second command of a step,
+    and a command refused are not taken."""
+    robots = np.asarray(robots, dtype=np.int64)
+    ours = np.flatnonzero((c['game_id'] == game_id) | np.isnan(c['game_id']))  # NaN: an older bag
+    key = robots[ours] * (int(c['step'].max(initial=0)) + 1) + c['step'][ours].astype(np.int64)
+    first = np.zeros(len(robots), bool)
+    first[ours[np.unique(key, return_index=True)[1]]] = True  # of each robot and step
+    fault_of = np.full(int(max(robots.max(initial=0), *fault_order, 0)) + 1, np.inf)
+    fault_of[list(fault_order)] = list(fault_order.values())
+    fault = fault_of[robots]
+    return (
+        first
+        & (c['id'] == robots)
+        & np.isfinite(c['ux'])
+        & np.isfinite(c['uy'])
+        & (np.asarray(order) < fault)
+    )
+
+
 #: What a Trajectory keeps of each Command (act_time: NaN in bags from before it existed).
 COMMAND_COLUMNS = (
+    'game_id',
     'step',
     'id',
     'ux',
@@ -149,18 +176,27 @@ class _Messages:
     def __init__(self):
         self.states, self.verdicts, self.lights = [], [], []
         self._commands = array('d')
+        self._robots, self._order = array('q'), array('q')  # each command's topic, bag position
+        self.fault_order = {}  # robot id -> bag position of its FAULT verdict
+        self._taken = 0
         self.scenario_yaml = None
 
-    def command_columns(self) -> np.ndarray:
-        """(commands, len(COMMAND_COLUMNS))."""
-        return np.frombuffer(self._commands, float).reshape(-1, len(COMMAND_COLUMNS))
+    def command_columns(self) -> tuple:
+        """(commands, len(COMMAND_COLUMNS)), the robot of each one's topic, and each one's
+        position in the bag."""
+        columns = np.frombuffer(self._commands, float).reshape(-1, len(COMMAND_COLUMNS))
+        return columns, np.frombuffer(self._robots, np.int64), np.frombuffer(self._order, np.int64)
 
     def take(self, store, raw) -> None:
+        self._taken += 1
+        robot = topics.robot_of_command_topic(raw.topic)
         if raw.topic == topics.STATE.name:
             self.states.append(store.deserialize_cdr(raw.data, raw.msgtype))
-        elif topics.robot_of_command_topic(raw.topic) is not None:
+        elif robot is not None:
             c = store.deserialize_cdr(raw.data, raw.msgtype)
             self._commands.extend([getattr(c, name, np.nan) for name in COMMAND_COLUMNS])
+            self._robots.append(robot)
+            self._order.append(self._taken)
         elif raw.topic == topics.VERDICTS.name:
             v = store.deserialize_cdr(raw.data, raw.msgtype)
             self.verdicts.append(
@@ -173,6 +209,8 @@ class _Messages:
                     v.reason,
                 )
             )
+            if v.kind == VerdictKind.FAULT:
+                self.fault_order.setdefault(int(v.id), self._taken)
         elif raw.topic == topics.LIGHT.name:
             m = store.deserialize_cdr(raw.data, raw.msgtype)
             self.lights.append(

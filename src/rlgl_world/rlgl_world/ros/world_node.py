@@ -61,9 +61,9 @@ class WorldNode(Node):
         self.marker_period = startup_parameter(self, 'marker_period', 0.1)
         # Who must hear /world/state before step 0: every player, plus e.g. a recorder.
         self.extra_state_subscribers = startup_parameter(self, 'extra_state_subscribers', 0)
-        if self.step_timeout <= 0:
-            raise ValueError(f'world: step_timeout = {self.step_timeout!r} must be > 0 s')
-        if self.realtime_factor < 0:
+        if not 0 < self.step_timeout < math.inf:  # NaN too: a deadline that never passes
+            raise ValueError(f'world: step_timeout = {self.step_timeout!r} must be > 0 s, finite')
+        if not 0 <= self.realtime_factor < math.inf:
             raise ValueError(
                 f'world: realtime_factor = {self.realtime_factor!r} must be >= 0 (0: no pacing)'
             )
