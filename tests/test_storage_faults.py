@@ -216,17 +216,20 @@ class FailingFile:
 TOPIC = Topic('/storage/state', 'rlgl_msgs/msg/WorldState', latched=False, depth=100)
 
 
-def bag_file(path):
-    """A BagFile of TOPIC, in this process, to break its file under it."""
+def topic_spec() -> ConnectionSpec:
     store = bag_types.jazzy_typestore()
-    spec = ConnectionSpec(
+    return ConnectionSpec(
         TOPIC.name,
         TOPIC.type_name,
         store.generate_msgdef(TOPIC.type_name, ros_version=2)[0],
         store.hash_rihs01(TOPIC.type_name),
         qos_to_rosbags(qos(TOPIC)),
     )
-    return BagFile(path, [spec])
+
+
+def bag_file(path):
+    """A BagFile of TOPIC, in this process, to break its file under it."""
+    return BagFile(path, [topic_spec()])
 
 
 def write_states(bag, steps):
@@ -335,3 +338,25 @@ def test_a_writer_process_that_cannot_open_the_bag_says_why(tmp_path):
     (tmp_path / 'bag').mkdir()
     with pytest.raises(WriterError, match=f'{tmp_path / "bag"} exists already'):
         BagWriterProcess(tmp_path / 'bag', [])
+
+
+def test_a_game_that_dies_in_the_middle_of_a_message_leaves_its_bag_finished(tmp_path):
+    """The writer once ended with a traceback (OSError: got end of file during message), though
+    its bag was finished: it ends as when the pipe closes between two messages."""
+    import multiprocessing
+    import struct
+
+    from rlgl_world.offline.bag_file import serve
+
+    requests, to_writer = multiprocessing.Pipe(duplex=False)
+    replies, from_writer = multiprocessing.Pipe(duplex=False)
+    out = tmp_path / 'bag'
+    codec = Codec(WorldState)
+    to_writer.send((out, [topic_spec()]))
+    to_writer.send(('write', [(0, 10**9, codec.encode(WorldState(step=1)))]))
+    to_writer.send(('flush', None))
+    os.write(to_writer.fileno(), struct.pack('!i', 1000) + b'half a message')
+    to_writer.close()
+    serve(requests, from_writer)  # returns, raising nothing
+    assert [reply[0] for reply in (replies.recv(), replies.recv())] == ['ready', 'flushed']
+    assert steps_in(out) == [1] and (out / 'metadata.yaml').exists()

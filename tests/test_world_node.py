@@ -84,13 +84,8 @@ def test_a_player_failure_faults_its_robot_at_once_and_another_games_is_ignored(
     )
 
 
-def test_a_player_answers_only_its_own_game(ros):
-    """A player given the game's id ignores the world states of another game on the domain."""
-    from rclpy.serialization import deserialize_message, serialize_message
-
-    from rlgl_doll.doll_node import light_message, schedule_message
-    from rlgl_doll.schedule import Schedule
-    from rlgl_msgs.msg import Command, WorldState
+def player_node(ros):
+    """Robot 1's PlayerNode of a 2-robot game GAME, its commands kept in .sent."""
     from rlgl_player.player_node import PlayerNode
 
     node = PlayerNode(
@@ -106,16 +101,22 @@ def test_a_player_answers_only_its_own_game(ros):
         ],
     )
     ros.nodes.append(node)
-    sent = []
-    node._cmd_pub = type('Recorder', (), {'publish': lambda self, msg: sent.append(msg)})()
-    node._on_schedule(schedule_message(Schedule.paper()))
-    node._on_light(light_message(Schedule.paper(), 0.0))
+    node.sent = []
+    node._cmd_pub = type('Recorder', (), {'publish': lambda self, msg: node.sent.append(msg)})()
+    return node
 
-    def state(game_id):
-        return WorldState(
+
+def world_state(game_id, game_over=False) -> bytes:
+    from rclpy.serialization import serialize_message
+
+    from rlgl_msgs.msg import WorldState
+
+    return serialize_message(
+        WorldState(
             game_id=game_id,
             step=0,
             time=0.0,
+            game_over=game_over,
             id=[1, 2],
             x=[1.0, 3.0],
             y=[1.0, 1.0],
@@ -126,12 +127,44 @@ def test_a_player_answers_only_its_own_game(ros):
             speed_limit=[2.0, 2.0],
             radius=[0.3, 0.3],
         )
+    )
 
-    node._on_state(serialize_message(state(GAME + 1)))
-    assert sent == []
-    node._on_state(serialize_message(state(GAME)))
-    commands = [deserialize_message(data, Command) for data in sent]
+
+def test_a_player_answers_only_its_own_game(ros):
+    """A player given the game's id ignores the world states of another game on the domain."""
+    from rclpy.serialization import deserialize_message
+
+    from rlgl_doll.doll_node import light_message, schedule_message
+    from rlgl_doll.schedule import Schedule
+
+    node = player_node(ros)
+    node._on_schedule(schedule_message(Schedule.paper()))
+    node._on_light(light_message(Schedule.paper(), 0.0))
+    node._on_state(world_state(GAME + 1))
+    assert node.sent == []
+    node._on_state(world_state(GAME))
+    commands = [deserialize_message(data, Command) for data in node.sent]
     assert [(c.id, c.game_id, c.step) for c in commands] == [(1, GAME, 0)]
+
+
+def test_a_player_that_failed_before_it_could_act_still_ends_with_the_game(ros, monkeypatch):
+    """A player whose controller could not be made once never saw the final state (it waited
+    for a controller first): its process lingered, a remote one ended as 'the game is gone'."""
+    from rlgl_doll.doll_node import schedule_message
+    from rlgl_doll.schedule import Schedule
+    from rlgl_player import player_node as module
+
+    def no_controller(*_args):
+        raise ValueError('no controller')
+
+    monkeypatch.setattr(module, 'Player', no_controller)
+    node = player_node(ros)
+    node._reporting_failure(node._on_schedule)(schedule_message(Schedule.paper()))
+    assert node.controller is None and 'no controller' in node.failure
+    node._on_state(world_state(GAME))
+    assert not node.game_over and node.sent == []
+    node._on_state(world_state(GAME, game_over=True))
+    assert node.game_over
 
 
 def test_start_up_parameters_are_read_only(world):
@@ -178,3 +211,43 @@ def test_players_of_one_process_share_one_read_only_parse_of_a_state():
         ValueError, match=r'world state 7: crowd: arrays of different lengths \[1, 2\]'
     ):
         parse_state(serialize_message(short))
+
+
+def test_the_final_messages_are_waited_for_on_every_topic_within_one_deadline(world):
+    """wait_for_delivery once stopped at the first topic not acknowledged (all() of a generator)
+    and gave each topic the whole timeout."""
+    import time
+    from types import SimpleNamespace
+
+    from rlgl_world.ros.world_node import WorldNode
+
+    waits = []
+
+    def publisher(acked):
+        def wait_for_all_acked(timeout):
+            waits.append(timeout.nanoseconds * 1e-9)
+            time.sleep(0.2)
+            return acked
+
+        return SimpleNamespace(wait_for_all_acked=wait_for_all_acked)
+
+    node = SimpleNamespace(
+        _state_pub=publisher(False), _verdict_pub=publisher(True), _stats_pub=publisher(True)
+    )
+    assert WorldNode.wait_for_delivery(node, 0.5) is False
+    assert len(waits) == 3, 'every topic waited for'
+    assert waits[0] == pytest.approx(0.5, abs=0.05) and waits[1] < 0.35 and waits[2] < 0.15
+
+
+def test_a_world_run_alone_delivers_its_final_messages_before_it_ends(world, monkeypatch):
+    """run_node destroys the node once the game is over: finish() waits for every reader first
+    (players on another host would not hear the game end), and says so when one does not ack."""
+    from rlgl_world.ros import world_node
+
+    asked = []
+    monkeypatch.setattr(world, 'wait_for_delivery', lambda timeout: asked.append(timeout))
+    warnings = []
+    monkeypatch.setattr(world.get_logger(), 'warning', warnings.append, raising=False)
+    world_node.finish(world)
+    assert asked == [world_node.DELIVERY_TIMEOUT]
+    assert warnings and 'not acknowledged by every reader' in warnings[0]

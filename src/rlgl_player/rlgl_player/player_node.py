@@ -214,16 +214,18 @@ class PlayerNode(Node):
 
     def _try_act(self) -> None:
         parsed = self._pending
-        if parsed is None or self.controller is None:
+        if parsed is None:
             return
         state = parsed.state
-        if state.game_over:
+        if state.game_over:  # heard also by a player that failed before it had a controller
             self._pending = None
             self.game_over = True
             return
         if self.failure is not None:
             self._pending = None
             return
+        if self.controller is None:
+            return  # the schedule has not come yet: wait for it
         own = parsed.index.get(self.robot_id)
         if own is None or self.robot_id in parsed.not_acting:
             self._pending = None

@@ -273,7 +273,7 @@ def serve(requests: Connection, replies: Connection) -> None:
         while True:
             try:
                 kind, detail = requests.recv()
-            except EOFError:
+            except (EOFError, OSError):  # OSError: the game died in the middle of a message
                 return
             if kind == 'write':
                 for index, timestamp, data in detail:

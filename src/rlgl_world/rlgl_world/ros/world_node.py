@@ -213,11 +213,13 @@ class WorldNode(Node):
         """Block until every reader has acknowledged what the world sent, or timeout seconds
         pass: players on another host end on the final state, which a world destroyed at once
         may never deliver. False on timeout."""
-        left = Duration(seconds=max(0.0, timeout))
-        return all(
-            publisher.wait_for_all_acked(left)
+        deadline = time.monotonic() + max(0.0, timeout)
+        acked = [
+            # every one waited for, within the one deadline (all() would stop at the first late)
+            publisher.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
             for publisher in (self._state_pub, self._verdict_pub, self._stats_pub)
-        )
+        ]
+        return all(acked)
 
     def _send(self, publisher, topic, data: bytes) -> None:
         publisher.publish(data)
@@ -392,10 +394,21 @@ class WorldNode(Node):
             self._advance()
 
 
-def log_summary(node: WorldNode) -> None:
+#: Wall seconds a world run alone (ros2 run) gives its final messages to reach every reader.
+DELIVERY_TIMEOUT = 5.0
+
+
+def finish(node: WorldNode) -> None:
+    """The end of a world run alone: its final state, verdicts and stats delivered (a node
+    destroyed at once may never send them: players elsewhere would not hear the game end),
+    then the summary logged."""
+    if not node.wait_for_delivery(DELIVERY_TIMEOUT):
+        node.get_logger().warning(
+            f'the final messages were not acknowledged by every reader in {DELIVERY_TIMEOUT:g} s'
+        )
     for line in format_summary(node.game_summary()).splitlines():
         node.get_logger().info(line)
 
 
 def main(args=None):
-    return run_node(WorldNode, args, until=lambda node: node.done, after=log_summary)
+    return run_node(WorldNode, args, until=lambda node: node.done, after=finish)
