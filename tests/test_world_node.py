@@ -251,3 +251,51 @@ def test_a_world_run_alone_delivers_its_final_messages_before_it_ends(world, mon
     world_node.finish(world)
     assert asked == [world_node.DELIVERY_TIMEOUT]
     assert warnings and 'not acknowledged by every reader' in warnings[0]
+
+
+def test_another_reader_of_the_state_does_not_stand_in_for_a_player(ros, tmp_path):
+    """The world counted the state's readers: a viewer and player 1 made two, for two players,
+    and step 0 (not latched) went out before player 2 could hear it (it was faulted at the
+    step timeout)."""
+    import rclpy
+
+    from rlgl_doll import topics
+    from rlgl_doll.qos import qos
+    from rlgl_msgs.msg import Light, WorldState
+    from rlgl_world.ros.world_node import WorldNode
+
+    scenario_file = tmp_path / 'scenario.yaml'
+    scenario_to_yaml(Scenario(n_robots=2, duration=1.0), scenario_file)
+    world = WorldNode(
+        context=ros.context,
+        parameter_overrides=[
+            Parameter('scenario_file', value=str(scenario_file)),
+            Parameter('autostart', value=False),
+        ],
+    )
+    ros.nodes.append(world)
+    ros.executor.add_node(world)
+    doll = ros.node('doll')
+    doll.create_publisher(Light, topics.LIGHT.name, qos(topics.LIGHT))
+
+    def player(rid):
+        node = rclpy.create_node('player', namespace=topics.namespace_of(rid), context=ros.context)
+        ros.nodes.append(node)
+        ros.executor.add_node(node)
+        topic = topics.command_topic(rid)
+        node.create_publisher(Command, topic.name, qos(topic))
+        return node
+
+    def hears_the_state(node):
+        node.create_subscription(
+            WorldState, topics.STATE.name, lambda _: None, qos(topics.STATE), raw=True
+        )
+
+    first, second = player(1), player(2)
+    hears_the_state(first)
+    hears_the_state(ros.node('viewer'))
+    assert ros.spin_until(lambda: world._state_pub.get_subscription_count() == 2)
+    ros.spin_until(world.players_connected, timeout=1.0)
+    assert not world.players_connected()
+    hears_the_state(second)
+    assert ros.spin_until(world.players_connected)

@@ -111,6 +111,7 @@ class WorldNode(Node):
         self._marker_every = (
             max(1, round(self.marker_period / self.scenario.dt)) if self.marker_period > 0 else 0
         )
+        self._player_namespaces = {topics.namespace_of(int(rid)) for rid in self.world.ids}
         self._cmd_subs = [
             self.create_subscription(
                 Command,
@@ -144,13 +145,22 @@ class WorldNode(Node):
     # -- readiness -------------------------------------------------------------------
     def players_connected(self) -> bool:
         """The doll is up, every player's command topic has a publisher, every player hears the
-        state."""
-        return (
+        state (by its namespace: a count of the state's readers would let another reader, such
+        as a viewer, stand in for a player whose subscription is not matched yet, and step 0,
+        which is not latched, would never reach it)."""
+        if not (
             self.count_publishers(topics.LIGHT.name) > 0
             and all(sub.get_publisher_count() > 0 for sub in self._cmd_subs)
             and self._state_pub.get_subscription_count()
             >= self.world.n + self.extra_state_subscribers
-        )
+        ):
+            return False
+        hearing = {
+            info.node_namespace
+            for info in self.get_subscriptions_info_by_topic(topics.STATE.name)
+            if info.node_name == 'player'
+        }
+        return self._player_namespaces <= hearing
 
     def start(self) -> None:
         if self.started:
