@@ -360,3 +360,14 @@ def test_a_game_that_dies_in_the_middle_of_a_message_leaves_its_bag_finished(tmp
     serve(requests, from_writer)  # returns, raising nothing
     assert [reply[0] for reply in (replies.recv(), replies.recv())] == ['ready', 'flushed']
     assert steps_in(out) == [1] and (out / 'metadata.yaml').exists()
+
+
+def test_a_finished_bag_is_recovered_as_it_is(tmp_path):
+    """recover_bag read a finished file's summary channels as new ones, and rosbags refused them
+    (a connection added twice): the bag of a writer killed inside its close, after the summary
+    reached the disk, could not be recovered."""
+    bag = bag_file(tmp_path / 'bag')
+    write_states(bag, range(1, 6))
+    bag.close()
+    assert bag_types.recover_bag(tmp_path / 'bag', tmp_path / 'again') == {TOPIC.name: 5}
+    assert steps_in(tmp_path / 'again') == [1, 2, 3, 4, 5]

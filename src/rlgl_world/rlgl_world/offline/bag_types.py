@@ -292,6 +292,9 @@ def recover_bag(killed: Path | str, out_dir: Path | str) -> dict[str, int]:
     from rosbags.rosbag2.metadata import parse_qos
 
     counts: dict[str, int] = {}
+    # (topic, type) -> connection: a channel comes again in a finished file's summary, and in
+    # every file of a split bag (rosbags refuses a connection added twice)
+    added: dict[tuple, object] = {}
     with Writer(Path(out_dir), version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         for path in _mcap_files(Path(killed)):
             schemas: dict[int, Schema] = {}
@@ -301,17 +304,21 @@ def recover_bag(killed: Path | str, out_dir: Path | str) -> dict[str, int]:
                     schemas[record.id] = record
                 elif isinstance(record, Channel):
                     schema = schemas[record.schema_id]
-                    store = typestore_from_definitions({schema.name: schema.data.decode('utf-8')})
-                    connections[record.id] = writer.add_connection(
-                        record.topic,
-                        schema.name,
-                        msgdef=schema.data.decode('utf-8'),
-                        rihs01=store.hash_rihs01(schema.name),
-                        offered_qos_profiles=parse_qos(
-                            record.metadata.get('offered_qos_profiles', '')
-                        ),
-                    )
-                    counts.setdefault(record.topic, 0)
+                    key = (record.topic, schema.name)
+                    if key not in added:
+                        msgdef = schema.data.decode('utf-8')
+                        store = typestore_from_definitions({schema.name: msgdef})
+                        added[key] = writer.add_connection(
+                            record.topic,
+                            schema.name,
+                            msgdef=msgdef,
+                            rihs01=store.hash_rihs01(schema.name),
+                            offered_qos_profiles=parse_qos(
+                                record.metadata.get('offered_qos_profiles', '')
+                            ),
+                        )
+                        counts.setdefault(record.topic, 0)
+                    connections[record.id] = added[key]
                 elif isinstance(record, Message):
                     connection = connections[record.channel_id]
                     writer.write(connection, record.log_time, record.data)
