@@ -128,3 +128,33 @@ def test_a_wait_of_any_length_hears_a_stop_at_once():
         with pytest.raises(StopRequested):
             _wait_until(float('inf'))
         assert time.monotonic() - start < 2.0
+
+
+def test_replay_refuses_a_bag_of_other_message_definitions(tmp_path, capsys):
+    """A bag recorded before Command.act_time was replayed as it was: ROS readers (echo, a
+    player) read its bytes as the fields of the installed Command."""
+    from rlgl_doll import topics
+    from rlgl_doll.qos import qos
+    from rlgl_world.cli.bag import play_main
+    from rlgl_world.offline import bag_types
+    from rlgl_world.offline.bag_file import BagFile, ConnectionSpec
+    from rlgl_world.ros.recorder import qos_to_rosbags
+
+    command = 'rlgl_msgs/msg/Command'
+    installed = bag_types.jazzy_typestore().generate_msgdef(command, ros_version=2)[0]
+    older = '\n'.join(line for line in installed.split('\n') if 'act_time' not in line)
+    assert older != installed
+    topic = topics.command_topic(1)
+    spec = ConnectionSpec(
+        topic.name,
+        command,
+        older,
+        bag_types.typestore_from_definitions({command: older}).hash_rihs01(command),
+        qos_to_rosbags(qos(topic)),
+    )
+    bag = BagFile(tmp_path / 'old', [spec])
+    bag.write(0, 0, b'\x00\x01\x00\x00' + bytes(200))
+    bag.close()
+    assert play_main([str(tmp_path / 'old'), '--delay', '0']) == 2
+    err = capsys.readouterr().err
+    assert f'recorded with other definitions of {command} than the installed ones' in err

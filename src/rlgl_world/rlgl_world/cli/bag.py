@@ -58,7 +58,12 @@ def play_main(argv=None, prog: str = 'rlgl bag play') -> int:
     add_foxglove_argument(parser, 'serve what is replayed to Foxglove too')
     args = parser.parse_args(argv)
 
-    from rlgl_world.offline.bag_types import BadBag, iter_raw_messages, recorded_topics
+    from rlgl_world.offline.bag_types import (
+        BadBag,
+        changed_definitions,
+        iter_raw_messages,
+        recorded_topics,
+    )
     from rlgl_world.ros.foxglove_bridge import FoxgloveBridge, bag_channels, parse_address
     from rlgl_world.ros.launcher import StopRequested, StopSignals
     from rlgl_world.ros.recorder import message_class
@@ -80,6 +85,13 @@ def play_main(argv=None, prog: str = 'rlgl bag play') -> int:
                 message_class(msgtype)
             except ValueError as exc:
                 raise BadBag(f'{bag}: topic {topic}: {exc}') from None
+        changed = changed_definitions(bag, [msgtype for msgtype, _ in topics.values()])
+        if changed:
+            raise BadBag(
+                f'{bag}: recorded with other definitions of {", ".join(changed)} than the '
+                f'installed ones: their bytes would be read as other fields (./rlgl analyze '
+                f'reads the bag with its own definitions)'
+            )
     except BadBag as exc:
         print(f'{prog}: {exc}', file=sys.stderr)
         return 2

@@ -218,6 +218,21 @@ def typestore_from_bag(bag: Path | str, base: Stores = Stores.EMPTY) -> Typestor
     return typestore_from_definitions(definitions, base)
 
 
+def changed_definitions(bag: Path | str, msgtypes) -> list[str]:
+    """The types of msgtypes whose definition recorded in the bag is not the installed one (by
+    their RIHS01 hashes): a bag of an older Command (before act_time) has other bytes for it."""
+    recorded, installed = typestore_from_bag(bag), jazzy_typestore()
+    changed = []
+    for msgtype in sorted(set(msgtypes)):
+        try:
+            same = recorded.hash_rihs01(msgtype) == installed.hash_rihs01(msgtype)
+        except Exception:  # a type either store lacks
+            same = False
+        if not same:
+            changed.append(msgtype)
+    return changed
+
+
 def recorded_topics(bag: Path | str) -> dict[str, tuple[str, list]]:
     """{topic: (msgtype, offered QoS profiles as rosbags Qos)} from the bag's channel records."""
     from mcap.records import Channel, Schema
