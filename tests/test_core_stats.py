@@ -188,3 +188,23 @@ def test_the_summary_of_the_pairs_is_read_off_state_barriers_arrays(chunk):
     assert got['overlap_pairs'] == sorted(
         [int(ids[i]), int(ids[j])] for i, j in np.argwhere(overlapping.any(axis=0))
     )
+
+
+def test_a_robot_finished_and_faulted_at_one_step_keeps_its_finish_reason():
+    """Reasons were looked up by (robot, step) alone: the FAULT verdict's replaced the finish's."""
+    from rlgl_world.core.referee import Verdict, VerdictKind
+
+    builder = SummaryBuilder(SCENARIO, range(1, 6), SPEED_LIMITS)
+    P = np.array([[[0.5 + i, 2.0 + 3 * i] for i in range(5)]] * 2)
+    status = np.full((2, 5), Status.PLAYING, dtype=np.int8)
+    status[1, 2] = Status.FINISHED
+    builder.add([0, 1], [0.0, 0.01], P, np.zeros_like(P), status)
+    builder.add_verdicts(
+        [
+            Verdict(3, VerdictKind.FINISHED, 0.01, 1, 0.5, 'p_y = 25.0 >= G_y = 25'),
+            Verdict(3, VerdictKind.FAULT, 0.01, 1, 0.5, 'no command in 10 s'),
+        ]
+    )
+    summary = builder.summary()
+    assert [(e['id'], e['reason']) for e in summary['finished']] == [(3, 'p_y = 25.0 >= G_y = 25')]
+    assert not summary['notes']

@@ -513,7 +513,9 @@ class SummaryBuilder:
         }
         min_h['h1'] = _both_axes(min_h['h1_x'], min_h['h1_y'])
         min_h['h3'] = _both_axes(min_h['h3_x'], min_h['h3_y'])
-        reasons = {(v.robot_id, v.step): v.reason for v in self._verdicts}
+        # by kind too: a robot can finish and be faulted at one step (a verdict's kind is the
+        # number of the status it gives)
+        reasons = {(v.robot_id, v.step, v.kind): v.reason for v in self._verdicts}
 
         def transitions(kind):
             out = [
@@ -521,16 +523,17 @@ class SummaryBuilder:
                 for i, (step, t) in self._first[kind].items()
             ]
             for e in out:
-                if (e['id'], e['step']) in reasons:
-                    e['reason'] = reasons[(e['id'], e['step'])]
+                if (e['id'], e['step'], kind) in reasons:
+                    e['reason'] = reasons[(e['id'], e['step'], kind)]
             return sorted(out, key=lambda e: (e['step'], e['id']))
 
         eliminated, finished = transitions(Status.ELIMINATED), transitions(Status.FINISHED)
-        known = {(e['id'], e['step']) for e in eliminated + finished}
+        known = {(e['id'], e['step'], Status.ELIMINATED) for e in eliminated}
+        known |= {(e['id'], e['step'], Status.FINISHED) for e in finished}
         missing = [
             v
             for v in self._verdicts
-            if v.kind != VerdictKind.FAULT and (v.robot_id, v.step) not in known
+            if v.kind != VerdictKind.FAULT and (v.robot_id, v.step, v.kind) not in known
         ]
         notes = (
             [
