@@ -58,6 +58,36 @@ def test_a_bad_command_is_refused_and_its_robot_faulted(world, bad):
     assert [(f['id'], f['t']) for f in world.game_summary()['faults']] == [(1, 0.0)]
 
 
+def test_a_paced_step_sends_its_verdicts_with_its_state(ros, tmp_path):
+    """A game stopped while it waits to release a step (Ctrl-C while pacing) has sent neither
+    that step's verdicts nor its state: a bag never holds verdicts of a step it has no state
+    of, and the summary agrees with the bag."""
+    from rlgl_world.ros.world_node import WorldNode
+
+    scenario_file = tmp_path / 'scenario.yaml'
+    scenario_to_yaml(Scenario(n_robots=2, duration=1.0), scenario_file)
+    node = WorldNode(
+        context=ros.context,
+        parameter_overrides=[
+            Parameter('scenario_file', value=str(scenario_file)),
+            Parameter('autostart', value=False),
+            Parameter('game_id', value=GAME),
+            Parameter('realtime_factor', value=1e-6),  # the next release is days away
+        ],
+    )
+    ros.nodes.append(node)
+    node.start()
+    node._on_command(1, command(1, 0, ux=math.nan))  # robot 1 faulted by step 1
+    node._on_command(2, command(2, 0))
+    node._tick()
+    assert node.world.step_index == 1
+    assert node.published['/world/verdicts'] == 0 and node.published['/world/state'] == 1
+    assert node.game_summary()['faults'] == []  # what a stop now would report: state 0 only
+    node._release_at = 0.0  # the release is due
+    node._tick()
+    assert node.published['/world/verdicts'] == 1 and node.published['/world/state'] == 2
+
+
 def test_a_command_for_another_step_is_ignored(world):
     world._on_command(1, command(1, 5))
     assert world.world.step_index == 0 and world._waiting == {1, 2}

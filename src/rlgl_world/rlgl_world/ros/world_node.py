@@ -91,6 +91,7 @@ class WorldNode(Node):
         # process takes them so, without a second delivery by DDS (the launcher's does).
         self.on_message = None
         self._newly_faulted = {}  # robot id -> why its player failed, applied at the next step
+        self._unsent_verdicts = []  # of the step taken, sent with its state
         self.on_step = None  # optional callback(world) after every step, for progress display
 
         self._clock_pub = self.create_publisher(Clock, topics.CLOCK.name, qos(topics.CLOCK))
@@ -172,6 +173,14 @@ class WorldNode(Node):
     # -- the lock-step ---------------------------------------------------------------
     def _publish_step(self) -> None:
         w = self.world
+        verdicts, self._unsent_verdicts = self._unsent_verdicts, []
+        self.summary.add_verdicts(verdicts)
+        for v in verdicts:
+            out = Verdict(id=v.robot_id, kind=v.kind, step=v.step, speed=v.speed, reason=v.reason)
+            out.header.stamp = stamp_of(v.t)
+            self._send(self._verdict_pub, topics.VERDICTS, serialize_message(out))
+            if v.kind != Verdict.FINISHED:
+                self.get_logger().info(f'robot {v.robot_id}: {v.reason} (t = {v.t:.2f} s)')
         stamp = stamp_of(w.t)
         self._send(self._clock_pub, topics.CLOCK, CLOCK_CODEC.encode({'clock': stamp}))
         state = {
@@ -298,15 +307,10 @@ class WorldNode(Node):
             or time.monotonic() - self._summarized_at >= STATS_LATENCY
         ):
             self._summarize()
-        verdicts = w.step(u, faulted=self._newly_faulted)
-        self.summary.add_verdicts(verdicts)
+        # Its verdicts go out with the state they judge: a game stopped while pacing holds
+        # neither (a bag with verdicts of a step and no state of it misleads its reader).
+        self._unsent_verdicts = w.step(u, faulted=self._newly_faulted)
         self._newly_faulted = {}
-        for v in verdicts:
-            out = Verdict(id=v.robot_id, kind=v.kind, step=v.step, speed=v.speed, reason=v.reason)
-            out.header.stamp = stamp_of(v.t)
-            self._send(self._verdict_pub, topics.VERDICTS, serialize_message(out))
-            if v.kind != Verdict.FINISHED:
-                self.get_logger().info(f'robot {v.robot_id}: {v.reason} (t = {v.t:.2f} s)')
         self._waiting = set()
         self.done = w.game_over()
         if self.on_step is not None:
