@@ -523,7 +523,7 @@ def test_a_second_game_on_the_same_domain_is_refused(tmp_path, reference):
     assert first.returncode == 0, stderr
     assert second.returncode == 1, second.stderr
     domain = os.environ.get('ROS_DOMAIN_ID', '0')
-    assert f'another game is running on ROS_DOMAIN_ID={domain}' in second.stderr
+    assert f'a game (pid {first.pid}) is running on ROS_DOMAIN_ID={domain}' in second.stderr
     assert not (tmp_path / 'second').exists()
     alone = format_summary(summarize(reference.game))
     assert game_lines(stdout) == game_lines(alone) and len(game_lines(alone)) > 12

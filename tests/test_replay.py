@@ -158,3 +158,81 @@ def test_replay_refuses_a_bag_of_other_message_definitions(tmp_path, capsys):
     assert play_main([str(tmp_path / 'old'), '--delay', '0']) == 2
     err = capsys.readouterr().err
     assert f'recorded with other definitions of {command} than the installed ones' in err
+
+
+def play(bag, *args, **kwargs):
+    return subprocess.Popen(
+        [sys.executable, '-m', 'rlgl_world.cli', 'bag', 'play', str(bag), *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kwargs,
+    )
+
+
+def test_a_bag_play_and_a_game_do_not_share_a_domain_on_one_host(small_bag, tmp_path):
+    """The recorded /clock and light would drive a game's doll and players (and go into its
+    bag): whichever comes second on the host's ROS domain is refused, naming the first."""
+    import os
+    import signal
+    import time
+
+    from rlgl_world.ros.launcher import domain_lock
+
+    domain = os.environ.get('ROS_DOMAIN_ID', '0')
+    with domain_lock('a game'):  # as a game holds it
+        refused = play(small_bag, '--delay', '0')
+        _, stderr = refused.communicate(timeout=60)
+    assert refused.returncode == 1, stderr
+    assert f'a game (pid {os.getpid()}) is running on ROS_DOMAIN_ID={domain}' in stderr
+    assert 'Traceback' not in stderr
+
+    player = play(small_bag, '--delay', '60')  # holds the domain for a minute before playing
+    try:
+        deadline = time.monotonic() + 30
+        while f'(pid {player.pid})' not in domain_lock_holder(domain):
+            assert time.monotonic() < deadline and player.poll() is None, 'no lock taken'
+            time.sleep(0.1)
+        game = subprocess.run(
+            [
+                sys.executable,
+                '-m',
+                'rlgl_world.cli',
+                'run',
+                '--robots',
+                '2',
+                '--no-progress',
+                '--out',
+                str(tmp_path / 'game'),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    finally:
+        player.send_signal(signal.SIGINT)
+        player.communicate(timeout=60)
+    assert game.returncode == 1, game.stderr
+    assert f'a bag play (pid {player.pid}) is running on ROS_DOMAIN_ID={domain}' in game.stderr
+    assert not (tmp_path / 'game').exists()
+    assert player.returncode == 130
+
+
+def domain_lock_holder(domain) -> str:
+    from rlgl_world.ros.launcher import domain_lock_path
+
+    path = domain_lock_path(domain)
+    return path.read_text() if path.exists() else ''
+
+
+def test_a_bag_play_is_refused_where_discovery_finds_a_world(ros, small_bag):
+    """A world on the domain that holds no lock of this host (another host's, or one run alone
+    with ros2 run) is found by discovery, which can take seconds: after the delay or while the
+    bag plays."""
+    world = ros.node('another_world')
+    world.create_publisher(WorldState, '/world/state', KEEP_ALL)
+    refused = play(small_bag, '--delay', '0')  # found while it plays (10 s of game)
+    _, stderr = refused.communicate(timeout=60)
+    assert refused.returncode == 1, stderr
+    assert 'a game is playing on ROS_DOMAIN_ID=' in stderr
+    assert '(1 other publisher(s) of /world/state)' in stderr

@@ -4,7 +4,8 @@
     ./rlgl bag info BAG
     ./rlgl bag play BAG [--rate R] [--delay S] [--foxglove [HOST:PORT]]
 
-Exit codes: 0 done, 2 bad arguments or not a readable bag, 130 play ended by Ctrl-C.
+Exit codes: 0 done, 1 a game or another bag play is on the ROS domain, 2 bad arguments or not
+a readable bag, 130 play ended by Ctrl-C.
 """
 
 from __future__ import annotations
@@ -65,9 +66,9 @@ def play_main(argv=None, prog: str = 'rlgl bag play') -> int:
         recorded_topics,
     )
     from rlgl_world.ros.foxglove_bridge import FoxgloveBridge, bag_channels, parse_address
-    from rlgl_world.ros.launcher import StopRequested, StopSignals
+    from rlgl_world.ros.launcher import StopRequested, StopSignals, domain_lock
     from rlgl_world.ros.recorder import message_class
-    from rlgl_world.ros.replay import replay
+    from rlgl_world.ros.replay import GameOnDomain, replay
 
     StopSignals.install()
     bag = Path(args.bag)
@@ -110,6 +111,11 @@ def play_main(argv=None, prog: str = 'rlgl bag play') -> int:
         )
 
     with contextlib.ExitStack() as stack:
+        try:  # the recorded /clock and light would drive a game's doll and players
+            stack.enter_context(domain_lock('a bag play'))
+        except RuntimeError as exc:
+            print(f'{prog}: {exc}', file=sys.stderr)
+            return 1
         on_publish = None
         if foxglove is not None:
             try:
@@ -127,6 +133,9 @@ def play_main(argv=None, prog: str = 'rlgl bag play') -> int:
             sim_seconds = replay(topics, messages, args.rate, args.delay, on_publish)
         except StopRequested:
             return 130
+        except GameOnDomain as exc:
+            print(f'{prog}: {exc}', file=sys.stderr)
+            return 1
     print(
         f'replayed {len(messages)} messages on {len(topics)} topics, {sim_seconds:.2f} s of '
         f'simulation time'

@@ -467,8 +467,11 @@ def domain_lock_path(domain: str) -> Path:
     )
 
 
-def domain_lock():
-    """Hold this host's lock of the ROS domain for as long as the returned file stays open.
+def domain_lock(holder: str = 'a game'):
+    """Hold this host's lock of the ROS domain for as long as the returned file stays open;
+    RuntimeError naming its holder if another process holds it. holder: what this process
+    is, as whoever is refused is told ('a game', 'a bag play': a replay on a game's domain
+    would drive its doll and players with the recorded /clock and light).
 
     DDS discovery of another game is not certain within a second or two (missed announcements are
     repeated only every 3 s, measured), so a game on this host is refused for sure by a lock;
@@ -476,15 +479,20 @@ def domain_lock():
     by discovery as far as it goes (Game.other_game_running).
     """
     domain = os.environ.get('ROS_DOMAIN_ID', '0') or '0'
-    lock = open(domain_lock_path(domain), 'a')
+    lock = open(domain_lock_path(domain), 'a+')
     try:
         fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
+        lock.seek(0)
+        held_by = lock.read().strip() or 'another game'
         lock.close()
         raise RuntimeError(
-            f'another game is running on ROS_DOMAIN_ID={domain} on this host: '
+            f'{held_by} is running on ROS_DOMAIN_ID={domain} on this host: '
             f'run this one with another ROS_DOMAIN_ID'
         ) from None
+    lock.truncate(0)
+    lock.write(f'{holder} (pid {os.getpid()})')
+    lock.flush()
     return lock
 
 

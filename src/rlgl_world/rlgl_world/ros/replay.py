@@ -7,12 +7,14 @@ for it, so latched topics (light, schedule, verdicts, scenario) stay latched. Wo
 bag whose recorder was killed, up to its last message on disk.
 """
 
+import os
 import time
 
 import rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from rlgl_doll import topics as game_topics
 from rlgl_world.ros.launcher import StopSignals
 from rlgl_world.ros.recorder import message_class
 
@@ -31,13 +33,34 @@ def qos_from_recorded(profiles) -> QoSProfile:
     )
 
 
+WORLD_CHECK_PERIOD = 1.0  # wall seconds between two looks for a world on the domain
+
+
+class GameOnDomain(RuntimeError):
+    """A game's world is on the ROS domain (another host's, or one run alone): replaying there
+    would drive its doll and players with the recorded /clock and light."""
+
+
+def _refuse_a_world(node, own_state: bool) -> None:
+    others = node.count_publishers(game_topics.STATE.name) - own_state
+    if others > 0:
+        domain = os.environ.get('ROS_DOMAIN_ID', '0') or '0'
+        raise GameOnDomain(
+            f'a game is playing on ROS_DOMAIN_ID={domain} ({others} other publisher(s) '
+            f'of {game_topics.STATE.name}): play the bag on another ROS_DOMAIN_ID'
+        )
+
+
 def replay(topics: dict, messages: list, rate: float, delay: float, on_publish=None) -> float:
     """Publish messages (RawMessage, in timestamp order) on topics ({name: (type, recorded QoS)}).
 
     rate: times simulation time (0: as fast as possible); delay: wall seconds given to
     subscribers before the first and after the last message; on_publish(topic, data,
     timestamp_ns): called with each message once published (the Foxglove view). Returns the
-    simulation seconds replayed.
+    simulation seconds replayed. GameOnDomain if discovery finds another publisher of the
+    world's state: after the delay, before anything is published, and every
+    WORLD_CHECK_PERIOD while playing (discovery can take seconds; the host's domain lock is
+    what refuses a game on this host for sure).
     """
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('replay')
@@ -49,10 +72,15 @@ def replay(topics: dict, messages: list, rate: float, delay: float, on_publish=N
             for topic, (msgtype, profiles) in topics.items()
         }
         _wait_until(time.monotonic() + delay)
+        _refuse_a_world(node, game_topics.STATE.name in publishers)
         wall0, stamp0 = time.monotonic(), messages[0].timestamp
+        checked = wall0
         for message in messages:
             if rate > 0:
                 _wait_until(wall0 + (message.timestamp - stamp0) * 1e-9 / rate)
+            if time.monotonic() - checked >= WORLD_CHECK_PERIOD:
+                _refuse_a_world(node, game_topics.STATE.name in publishers)
+                checked = time.monotonic()
             publishers[message.topic].publish(message.data)
             if on_publish is not None:
                 on_publish(message.topic, message.data, message.timestamp)
