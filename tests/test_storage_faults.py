@@ -10,6 +10,7 @@ EFBIG (./rlgl run ignores SIGXFSZ, so the write fails instead of the process dyi
 small tmpfs that fills up for real (ENOSPC).
 """
 
+import contextlib
 import errno
 import json
 import os
@@ -19,6 +20,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 from pathlib import Path
 from unittest import mock
 
@@ -31,8 +33,14 @@ from rlgl_doll.qos import qos
 from rlgl_doll.topics import Topic
 from rlgl_msgs.msg import WorldState
 from rlgl_world.core.scenario_file import load_scenario
+from rlgl_world.offline import bag_file as bag_file_module
 from rlgl_world.offline import bag_types
-from rlgl_world.offline.bag_file import BagFile, BagWriterProcess, ConnectionSpec
+from rlgl_world.offline.bag_file import (
+    BagFile,
+    BagWriterProcess,
+    ConnectionSpec,
+    WriterStalled,
+)
 from rlgl_world.ros import launcher
 from rlgl_world.ros.recorder import BagRecorder, RecordingFailed, check_out_dir, qos_to_rosbags
 
@@ -326,6 +334,41 @@ def test_a_killed_writer_process_stops_the_recording_and_keeps_what_was_flushed(
     assert steps_in(tmp_path / 'bag') == list(range(1, 11))
 
 
+def test_a_writer_that_stalls_stops_the_game_and_still_finishes_its_bag(
+    ros, tmp_path, monkeypatch
+):
+    """A disk that hangs past the reply timeout stops the game; the writer, once it catches up,
+    finishes the bag, and the message says so. The late answer to the flush given up on was
+    taken for the close's (and the message said the bag had no metadata.yaml)."""
+    monkeypatch.setattr(bag_file_module, 'REPLY_TIMEOUT', 1.0)
+    node = ros.node('storage_stall')
+    recorder = BagRecorder(node, tmp_path / 'bag', [TOPIC], flush_period=None)
+    publisher = node.create_publisher(WorldState, TOPIC.name, reliable(100))
+    assert ros.spin_until(lambda: publisher.get_subscription_count() > 0)
+    record(ros, recorder, publisher, range(1, 11))
+    recorder.flush()
+    os.kill(recorder.writer_pid, signal.SIGSTOP)  # as a process blocked on a hung disk
+    try:
+        record(ros, recorder, publisher, range(11, 21))
+        recorder.flush()  # no answer in 1 s: the recording stops
+        assert isinstance(recorder.failure, WriterStalled)
+        threading.Timer(0.3, os.kill, (recorder.writer_pid, signal.SIGCONT)).start()
+        with pytest.raises(RecordingFailed) as exc:
+            recorder.check()
+    finally:
+        with contextlib.suppress(ProcessLookupError):  # reaped by the close
+            os.kill(recorder.writer_pid, signal.SIGCONT)
+    message = str(exc.value)
+    assert f'the bag writer process {recorder.writer_pid} did not answer in 1 s' in message
+    assert (
+        'The writer then finished the bag: it holds every message recorded, up to sim '
+        'time t = 20.00 s, and its metadata.yaml' in message
+    )
+    assert recorder.counts[TOPIC.name] == 20
+    assert (tmp_path / 'bag' / 'metadata.yaml').exists()
+    assert steps_in(tmp_path / 'bag') == list(range(1, 21))
+
+
 def test_a_writer_lost_before_the_first_flush_says_the_bag_holds_nothing(ros, tmp_path):
     recorder = BagRecorder(ros.node('storage_fault_early'), tmp_path / 'bag', [TOPIC])
     os.kill(recorder.writer_pid, signal.SIGKILL)
@@ -354,12 +397,37 @@ def test_a_game_that_dies_in_the_middle_of_a_message_leaves_its_bag_finished(tmp
     codec = Codec(WorldState)
     to_writer.send((out, [topic_spec()]))
     to_writer.send(('write', [(0, 10**9, codec.encode(WorldState(step=1)))]))
-    to_writer.send(('flush', None))
+    to_writer.send(('flush', 1))
     os.write(to_writer.fileno(), struct.pack('!i', 1000) + b'half a message')
     to_writer.close()
     serve(requests, from_writer)  # returns, raising nothing
     assert [reply[0] for reply in (replies.recv(), replies.recv())] == ['ready', 'flushed']
     assert steps_in(out) == [1] and (out / 'metadata.yaml').exists()
+
+
+def test_the_late_answer_to_a_flush_given_up_on_is_not_taken_for_the_next(tmp_path, monkeypatch):
+    monkeypatch.setattr(bag_file_module, 'REPLY_TIMEOUT', 0.5)
+    codec = Codec(WorldState)
+    writer = BagWriterProcess(tmp_path / 'bag', [topic_spec()])
+
+    def write(steps):
+        writer.write([(0, step * 10**9, codec.encode(WorldState(step=step))) for step in steps])
+
+    try:
+        write(range(1, 11))
+        assert writer.flush().counts == [10]
+        os.kill(writer.pid, signal.SIGSTOP)
+        write(range(11, 21))
+        with pytest.raises(WriterStalled, match='did not answer in 0.5 s'):
+            writer.flush()
+        os.kill(writer.pid, signal.SIGCONT)
+        write(range(21, 31))
+        assert writer.flush().counts == [30]  # not the late answer's 20
+        assert writer.close().counts == [30]
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(writer.pid, signal.SIGCONT)
+    assert steps_in(tmp_path / 'bag') == list(range(1, 31))
 
 
 def test_a_finished_bag_is_recovered_as_it_is(tmp_path):

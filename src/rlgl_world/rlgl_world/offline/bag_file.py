@@ -28,6 +28,7 @@ import pickle
 import signal
 import subprocess
 import sys
+import time
 from contextlib import suppress
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -151,6 +152,10 @@ class WriterGone(OSError):
     """The writer process ended before the bag was closed."""
 
 
+class WriterStalled(WriterGone):
+    """The writer process did not answer in time (a disk that hangs): it may still catch up."""
+
+
 class BagWriterProcess:
     """A BagFile in a writer process of its own, fed through a pipe (see the module docstring).
 
@@ -175,6 +180,9 @@ class BagWriterProcess:
             os.close(to_game)
         self._requests = Connection(from_game, readable=False)
         self._replies = Connection(from_writer, writable=False)
+        # Flushes and closes are numbered, and so are their answers: the late answer to one
+        # given up on (WriterStalled) is not taken for the next one's.
+        self._asked = 0
         try:
             self._send((str(self.path), list(connections)))
             kind, detail = self._reply(START_TIMEOUT)
@@ -195,16 +203,19 @@ class BagWriterProcess:
 
     def flush(self) -> BagProgress:
         """Once every message sent so far is written, the pending chunk to disk."""
-        self._send(('flush', None))
-        return self._reply(REPLY_TIMEOUT)[1]
+        return self._ask('flush')
 
     def close(self) -> BagProgress:
         """Write what is queued, finish the bag and end the writer process."""
         try:
-            self._send(('close', None))
-            return self._reply(REPLY_TIMEOUT)[1]
+            return self._ask('close')
         finally:
             self._end()
+
+    def _ask(self, kind: str) -> BagProgress:
+        self._asked += 1
+        self._send((kind, self._asked))
+        return self._reply(REPLY_TIMEOUT)[1]
 
     def _send(self, message) -> None:
         try:
@@ -213,14 +224,18 @@ class BagWriterProcess:
             raise self._gone() from None
 
     def _reply(self, timeout: float):
+        """(kind, detail) of the answer to the latest request, within timeout seconds."""
+        deadline = time.monotonic() + timeout
         try:
-            if self._replies.poll(timeout):
-                return self._replies.recv()
+            while self._replies.poll(max(0.0, deadline - time.monotonic())):
+                kind, number, detail = self._replies.recv()
+                if number == self._asked:
+                    return kind, detail
         except (EOFError, OSError):
             raise self._gone() from None
         if self.process.poll() is not None:
             raise self._gone()
-        raise WriterGone(f'the bag writer process {self.pid} did not answer in {timeout:g} s')
+        raise WriterStalled(f'the bag writer process {self.pid} did not answer in {timeout:g} s')
 
     def _gone(self) -> WriterGone:
         with suppress(subprocess.TimeoutExpired):
@@ -266,9 +281,9 @@ def serve(requests: Connection, replies: Connection) -> None:
             pickle.dumps(exc)
         except Exception:
             exc = RuntimeError(f'{type(exc).__name__}: {exc}')
-        reply(('error', exc))
+        reply(('error', 0, exc))
         return
-    reply(('ready', bag.flushable))
+    reply(('ready', 0, bag.flushable))
     try:
         while True:
             try:
@@ -278,12 +293,12 @@ def serve(requests: Connection, replies: Connection) -> None:
             if kind == 'write':
                 for index, timestamp, data in detail:
                     bag.write(index, timestamp, data)
-            elif kind == 'flush':
+            elif kind == 'flush':  # detail: the request's number, which its answer carries
                 bag.flush()
-                reply(('flushed', bag.progress()))
+                reply(('flushed', detail, bag.progress()))
             else:  # close
                 bag.close()
-                reply(('closed', bag.progress()))
+                reply(('closed', detail, bag.progress()))
                 return
     finally:
         bag.close()

@@ -30,7 +30,9 @@ raising inside an rclpy callback: the file keeps every chunk flushed before, and
 without its footer and metadata.yaml, as a killed writer's would be, so `./rlgl analyze`
 reads it up to the last flushed message. The recorder learns of it at the next flush;
 `failure` holds the error and `check()` raises it as RecordingFailed, which the launcher does
-between spins. A writer process that dies is such a failure too.
+between spins. A writer process that dies is such a failure too, and so is one that does not
+answer a flush within bag_file.REPLY_TIMEOUT (a hung disk): check() then closes the bag first,
+so a writer that catches up still finishes it.
 """
 
 from __future__ import annotations
@@ -57,7 +59,7 @@ from rosbags.typesys.store import Typestore
 
 from rlgl_doll.qos import qos
 from rlgl_doll.topics import Topic
-from rlgl_world.offline.bag_file import BagWriterProcess, ConnectionSpec
+from rlgl_world.offline.bag_file import BagWriterProcess, ConnectionSpec, WriterStalled
 from rlgl_world.offline.bag_types import jazzy_typestore
 
 BATCH = 256  # messages handed to the writer process at a time (and at every flush)
@@ -221,6 +223,7 @@ class BagRecorder:
         self._closed = False
         self._latest_ns = 0
         self._flushed_ns = None  # the latest stamp on disk, as of the last flush
+        self._finished = False  # the bag closed with its footer and metadata.yaml
         self.failure: OSError | None = None
         self._counts = {spec.name: 0 for spec in specs}
         self._pending = []  # (connection index, timestamp, data) not yet sent to the writer
@@ -348,11 +351,21 @@ class BagRecorder:
                     self.failure = exc
 
     def check(self) -> None:
-        """RecordingFailed, saying what happened and what the bag holds, if a write failed."""
+        """RecordingFailed, saying what happened and what the bag holds, if a write failed.
+
+        A writer that did not answer in time is given its close first (the game stops here):
+        a disk that hung for a while still gets its bag finished."""
         if self.failure is None:
             return
         exc = self.failure
+        if isinstance(exc, WriterStalled):
+            self.close()
         failed = f'recording to {self.path} failed: {exc.strerror or exc}; the game was stopped. '
+        if self._finished:
+            raise RecordingFailed(
+                failed + f'The writer then finished the bag: it holds every message recorded, '
+                f'up to sim time t = {self._latest_ns * 1e-9:.2f} s, and its metadata.yaml'
+            )
         if self._flushed_ns is None:
             raise RecordingFailed(failed + 'No message was flushed before: the bag holds none')
         raise RecordingFailed(
@@ -388,6 +401,7 @@ class BagRecorder:
                 self.failure = self.failure or exc
                 return
             self._update(progress)
+            self._finished = progress.failure is None
             names = list(self._counts)
             self._counts = dict(zip(names, progress.counts, strict=True))
 
