@@ -439,3 +439,14 @@ def test_a_finished_bag_is_recovered_as_it_is(tmp_path):
     bag.close()
     assert bag_types.recover_bag(tmp_path / 'bag', tmp_path / 'again') == {TOPIC.name: 5}
     assert steps_in(tmp_path / 'again') == [1, 2, 3, 4, 5]
+
+
+def test_a_writer_process_that_cannot_start_leaves_no_pipe_open(tmp_path, monkeypatch):
+    def no_process(*args, **kwargs):
+        raise OSError(errno.EAGAIN, 'Resource temporarily unavailable')
+
+    monkeypatch.setattr(subprocess, 'Popen', no_process)
+    before = set(os.listdir('/proc/self/fd'))
+    with pytest.raises(OSError, match='Resource temporarily unavailable'):
+        BagWriterProcess(tmp_path / 'bag', [topic_spec()])
+    assert set(os.listdir('/proc/self/fd')) == before

@@ -175,6 +175,10 @@ class BagWriterProcess:
                 [sys.executable, '-m', __name__, str(to_writer), str(to_game)],
                 pass_fds=(to_writer, to_game),
             )
+        except BaseException:
+            os.close(from_game)
+            os.close(from_writer)
+            raise
         finally:
             os.close(to_writer)
             os.close(to_game)
