@@ -115,3 +115,26 @@ def test_bag_info_of_a_bag_copied_elsewhere(recorded, tmp_path):
     moved = tmp_path / 'moved'
     shutil.copytree(recorded, moved)
     assert cli('bag', 'info', str(moved)).stdout == cli('bag', 'info', str(recorded)).stdout
+
+
+def test_bag_info_names_the_qos_of_a_metadata_version_before_9(recorded, tmp_path):
+    """Before version 9, metadata.yaml keeps the QoS as one YAML string of rmw enum numbers (as
+    rosbag2 of Humble and Iron writes it): shown by name, as ros2 bag info does."""
+    import yaml
+
+    old = tmp_path / 'old'
+    shutil.copytree(recorded, old)
+    metadata = yaml.safe_load((old / 'metadata.yaml').read_text())
+    info = metadata['rosbag2_bagfile_information']
+    info['version'] = 8
+    for entry in info['topics_with_message_count']:
+        meta = entry['topic_metadata']
+        latched = meta['offered_qos_profiles'][0]['durability'] == 'transient_local'
+        depth = meta['offered_qos_profiles'][0]['depth']
+        meta['offered_qos_profiles'] = yaml.safe_dump(
+            [{'history': 1, 'depth': depth, 'reliability': 1, 'durability': 1 if latched else 2}]
+        )
+    (old / 'metadata.yaml').write_text(yaml.safe_dump(metadata))
+    result = cli('bag', 'info', str(old))
+    assert result.returncode == 0, result.stderr
+    assert topic_lines(result.stdout) == topic_lines(cli('bag', 'info', str(recorded)).stdout)

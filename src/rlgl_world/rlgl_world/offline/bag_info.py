@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
+from rosbags.interfaces import QosDurability, QosHistory, QosReliability
 
 from rlgl_world.offline.bag_types import iter_raw_messages, recorded_topics
 
@@ -43,8 +44,27 @@ class BagInfo:
     complete: bool = True  # False: no metadata.yaml (recorder killed)
 
 
-def _qos_text(reliability: str, durability: str, history: str, depth: int) -> str:
-    return f'{reliability}, {durability}, {history} {depth}'.lower()
+def _qos_text(reliability, durability, history, depth: int) -> str:
+    """Each policy a name, as metadata.yaml version 9 and MCAP channels keep it, or the rmw
+    enum's number, as versions before 9 do (ros2 bag info shows them by name)."""
+    names = [
+        _policy_name(enum, value)
+        for enum, value in (
+            (QosReliability, reliability),
+            (QosDurability, durability),
+            (QosHistory, history),
+        )
+    ]
+    return f'{names[0]}, {names[1]}, {names[2]} {depth}'.lower()
+
+
+def _policy_name(enum, value) -> str:
+    if isinstance(value, int) and not isinstance(value, bool):
+        try:
+            return enum(value).name
+        except ValueError:  # a number no rmw gives: shown as it is
+            return str(value)
+    return str(value)
 
 
 def bag_info(bag: Path | str) -> BagInfo:
