@@ -138,3 +138,18 @@ def test_bag_info_names_the_qos_of_a_metadata_version_before_9(recorded, tmp_pat
     result = cli('bag', 'info', str(old))
     assert result.returncode == 0, result.stderr
     assert topic_lines(result.stdout) == topic_lines(cli('bag', 'info', str(recorded)).stdout)
+
+
+def test_a_file_cut_anywhere_is_said_to_be_cut_off(recorded, tmp_path):
+    """Wherever a killed writer's file ends (inside its first chunk too, whose length then runs
+    past the end of the file: it was said to be damaged), it is said to be cut off."""
+    from rlgl_world.offline.bag_types import MCAP_MAGIC
+
+    data = (recorded / 'bag.mcap').read_bytes()
+    cut = tmp_path / 'cut.mcap'
+    for size in range(len(MCAP_MAGIC) + 1, len(data) - 1, max(1, len(data) // 300)):
+        cut.write_bytes(data[:size])
+        ends = []
+        for _ in iter_raw_messages(cut, ends):
+            pass
+        assert ends[0].problem.endswith(': cut off'), (size, ends[0].problem)

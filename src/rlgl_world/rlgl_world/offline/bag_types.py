@@ -148,7 +148,7 @@ def _mcap_records(path: Path, ends: list | None = None) -> Iterator[object]:
     """The records of an MCAP file in order, up to the first one that cannot be read: where a
     killed writer's file ends, or where it is damaged. If ends is a list, a FileEnd is appended
     to it once the file has been read to its end. BadBag if it is no MCAP file at all."""
-    from mcap.exceptions import EndOfFile
+    from mcap.exceptions import EndOfFile, RecordLengthLimitExceeded
     from mcap.stream_reader import StreamReader
 
     try:
@@ -179,6 +179,12 @@ def _mcap_records(path: Path, ends: list | None = None) -> Iterator[object]:
                 problem = f'ends after byte {size} without the MCAP footer: cut off'
             elif isinstance(exc, (EndOfFile, struct.error)) and stream.tell() >= size:
                 problem = f'ends mid-record after byte {read} of {size}: cut off'
+            elif isinstance(exc, RecordLengthLimitExceeded):
+                # a record longer than the whole file: its writer was killed inside it
+                problem = (
+                    f'ends mid-record after byte {read} of {size} (the record there runs past '
+                    f'the end of the file): cut off'
+                )
             else:
                 problem = (
                     f'unreadable after byte {read} of {size} ({type(exc).__name__}: '
