@@ -245,7 +245,8 @@ def test_metadata_is_rosbag2_version_9_mcap_with_offered_qos(short_bag):
 
 def test_ctrl_c_ends_the_game_with_the_bag_closed(tmp_path):
     out = tmp_path / 'bag'
-    process = launch(out, '--robots', '6', '--realtime', '4')
+    # slow pacing: the world spends most of each step waiting to release the next state
+    process = launch(out, '--robots', '6', '--realtime', '0.5')
     deadline = time.monotonic() + 60
     while not game_under_way(out):
         assert time.monotonic() < deadline and process.poll() is None, 'the game did not start'
@@ -254,10 +255,12 @@ def test_ctrl_c_ends_the_game_with_the_bag_closed(tmp_path):
     process.send_signal(signal.SIGINT)
     stdout, stderr = process.communicate(timeout=60)
     assert process.returncode == 130, stderr
-    assert 'INTERRUPTED at t =' in stdout
     rec = recording.load(out)
     assert rec.complete, 'metadata.yaml must be written when the game is interrupted'
     assert 0 < rec.t[-1] < 80
+    # stopped while pacing, the world has stepped past its last state: the report says where
+    # the bag ends
+    assert f'INTERRUPTED at t = {rec.t[-1]:.2f} s' in stdout, stdout
 
 
 def worker_pids(launcher):

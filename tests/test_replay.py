@@ -234,5 +234,19 @@ def test_a_bag_play_is_refused_where_discovery_finds_a_world(ros, small_bag):
     refused = play(small_bag, '--delay', '0')  # found while it plays (10 s of game)
     _, stderr = refused.communicate(timeout=60)
     assert refused.returncode == 1, stderr
-    assert 'a game is playing on ROS_DOMAIN_ID=' in stderr
-    assert '(1 other publisher(s) of /world/state)' in stderr
+    assert 'a world is on ROS_DOMAIN_ID=' in stderr
+    assert "(1 other publisher(s) of /world/state: a game's or another bag play's)" in stderr
+
+
+def test_the_lock_names_its_holder_only_if_its_file_says_so_and_that_process_lives():
+    """The file is written just after it is locked, can be stale, and may sit in a shared /tmp."""
+    import os
+
+    from rlgl_world.ros.launcher import _lock_holder
+
+    me = f'a bag play (pid {os.getpid()})'
+    assert _lock_holder(me + '\n') == me
+    gone = subprocess.Popen(['true'])
+    gone.wait()
+    for text in (f'a game (pid {gone.pid})', '', 'rm -rf / \ufffd', 'a game (pid 99999999999999)'):
+        assert _lock_holder(text) == 'another game or bag play', text

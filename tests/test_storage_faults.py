@@ -334,13 +334,15 @@ def test_a_killed_writer_process_stops_the_recording_and_keeps_what_was_flushed(
     assert steps_in(tmp_path / 'bag') == list(range(1, 11))
 
 
+@pytest.mark.parametrize('resumes_after', [0.3, 3.0], ids=['within the close', 'after it'])
 def test_a_writer_that_stalls_stops_the_game_and_still_finishes_its_bag(
-    ros, tmp_path, monkeypatch
+    ros, tmp_path, monkeypatch, resumes_after
 ):
     """A disk that hangs past the reply timeout stops the game; the writer, once it catches up,
-    finishes the bag, and the message says so. The late answer to the flush given up on was
-    taken for the close's (and the message said the bag had no metadata.yaml)."""
-    monkeypatch.setattr(bag_file_module, 'REPLY_TIMEOUT', 1.0)
+    finishes the bag, and the message says so: whether it answers the close in time, or only
+    while it is waited for to end. The late answer to the flush given up on was taken for the
+    close's (and the message said the bag had no metadata.yaml)."""
+    monkeypatch.setattr(bag_file_module, 'REPLY_TIMEOUT', 2.0)
     node = ros.node('storage_stall')
     recorder = BagRecorder(node, tmp_path / 'bag', [TOPIC], flush_period=None)
     publisher = node.create_publisher(WorldState, TOPIC.name, reliable(100))
@@ -352,14 +354,14 @@ def test_a_writer_that_stalls_stops_the_game_and_still_finishes_its_bag(
         record(ros, recorder, publisher, range(11, 21))
         recorder.flush()  # no answer in 1 s: the recording stops
         assert isinstance(recorder.failure, WriterStalled)
-        threading.Timer(0.3, os.kill, (recorder.writer_pid, signal.SIGCONT)).start()
+        threading.Timer(resumes_after, os.kill, (recorder.writer_pid, signal.SIGCONT)).start()
         with pytest.raises(RecordingFailed) as exc:
             recorder.check()
     finally:
         with contextlib.suppress(ProcessLookupError):  # reaped by the close
             os.kill(recorder.writer_pid, signal.SIGCONT)
     message = str(exc.value)
-    assert f'the bag writer process {recorder.writer_pid} did not answer in 1 s' in message
+    assert f'the bag writer process {recorder.writer_pid} did not answer in 2 s' in message
     assert (
         'The writer then finished the bag: it holds every message recorded, up to sim '
         'time t = 20.00 s, and its metadata.yaml' in message

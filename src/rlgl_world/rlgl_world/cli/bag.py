@@ -113,7 +113,7 @@ def play_main(argv=None, prog: str = 'rlgl bag play') -> int:
     with contextlib.ExitStack() as stack:
         try:  # the recorded /clock and light would drive a game's doll and players
             stack.enter_context(domain_lock('a bag play'))
-        except RuntimeError as exc:
+        except (RuntimeError, OSError) as exc:  # OSError: its lock file cannot be opened
             print(f'{prog}: {exc}', file=sys.stderr)
             return 1
         on_publish = None

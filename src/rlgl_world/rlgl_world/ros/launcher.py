@@ -18,6 +18,7 @@ import dataclasses
 import datetime
 import fcntl
 import os
+import re
 import secrets
 import signal
 import subprocess
@@ -383,7 +384,7 @@ class Game:
         doll announced for the final /clock (a phase may begin exactly at the game's end); then
         wait until every reader has the world's last messages."""
         deadline = time.monotonic() + timeout
-        final_light = light_message(self.scenario.schedule, self.world.world.t)
+        final_light = light_message(self.scenario.schedule, self.world.last_published[1])
         while time.monotonic() < deadline:
             counts = self.recorder.counts
             if (
@@ -467,6 +468,25 @@ def domain_lock_path(domain: str) -> Path:
     )
 
 
+LOCK_HOLDER = re.compile(r'(a game|a bag play) \(pid (\d+)\)')
+
+
+def _lock_holder(text: str) -> str:
+    """Who holds the lock, as its file says, if it says it and that process lives (the file is
+    written just after it is locked, and may lie in a shared /tmp)."""
+    found = LOCK_HOLDER.fullmatch(text.strip())
+    if found is not None:
+        try:
+            os.kill(int(found.group(2)), 0)
+        except PermissionError:  # another user's: it lives
+            return found.group(0)
+        except (OSError, OverflowError):
+            pass
+        else:
+            return found.group(0)
+    return 'another game or bag play'
+
+
 def domain_lock(holder: str = 'a game'):
     """Hold this host's lock of the ROS domain for as long as the returned file stays open;
     RuntimeError naming its holder if another process holds it. holder: what this process
@@ -479,12 +499,12 @@ def domain_lock(holder: str = 'a game'):
     by discovery as far as it goes (Game.other_game_running).
     """
     domain = os.environ.get('ROS_DOMAIN_ID', '0') or '0'
-    lock = open(domain_lock_path(domain), 'a+')
+    lock = open(domain_lock_path(domain), 'a+', errors='replace')
     try:
         fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
         lock.seek(0)
-        held_by = lock.read().strip() or 'another game'
+        held_by = _lock_holder(lock.read())
         lock.close()
         raise RuntimeError(
             f'{held_by} is running on ROS_DOMAIN_ID={domain} on this host: '
@@ -557,8 +577,8 @@ def play_game(
         scenario,
         out_dir,
         wall,
-        game.world.world.t,
-        game.world.world.step_index,
+        game.world.last_published[1],  # what the bag and summary end with (a paced game
+        game.world.last_published[0],  # stopped has stepped past it)
         game.world.game_summary(source=str(out_dir)),
         game.recorder.counts,
         interrupted,

@@ -361,6 +361,8 @@ class BagRecorder:
         if isinstance(exc, WriterStalled):
             self.close()
         failed = f'recording to {self.path} failed: {exc.strerror or exc}; the game was stopped. '
+        if self.failure is not exc:  # the stalled writer's close failed too
+            failed += f'Then: {self.failure.strerror or self.failure}. '
         if self._finished:
             raise RecordingFailed(
                 failed + f'The writer then finished the bag: it holds every message recorded, '
@@ -399,6 +401,8 @@ class BagRecorder:
                 progress = self._writer.close()
             except OSError as exc:
                 self.failure = self.failure or exc
+                # a writer that answered too late may still have finished the bag
+                self._finished = (self.path / 'metadata.yaml').exists()
                 return
             self._update(progress)
             self._finished = progress.failure is None

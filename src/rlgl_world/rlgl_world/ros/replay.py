@@ -46,8 +46,9 @@ def _refuse_a_world(node, own_state: bool) -> None:
     if others > 0:
         domain = os.environ.get('ROS_DOMAIN_ID', '0') or '0'
         raise GameOnDomain(
-            f'a game is playing on ROS_DOMAIN_ID={domain} ({others} other publisher(s) '
-            f'of {game_topics.STATE.name}): play the bag on another ROS_DOMAIN_ID'
+            f'a world is on ROS_DOMAIN_ID={domain} ({others} other publisher(s) of '
+            f"{game_topics.STATE.name}: a game's or another bag play's): play the bag on "
+            f'another ROS_DOMAIN_ID'
         )
 
 

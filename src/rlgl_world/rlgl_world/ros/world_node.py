@@ -92,6 +92,7 @@ class WorldNode(Node):
         self.on_message = None
         self._newly_faulted = {}  # robot id -> why its player failed, applied at the next step
         self._unsent_verdicts = []  # of the step taken, sent with its state
+        self.last_published = (0, 0.0)  # (step, t) of the latest state sent
         self.on_step = None  # optional callback(world) after every step, for progress display
 
         self._clock_pub = self.create_publisher(Clock, topics.CLOCK.name, qos(topics.CLOCK))
@@ -200,6 +201,7 @@ class WorldNode(Node):
             'radius': self._radii,
         }
         self._send(self._state_pub, topics.STATE, STATE_CODEC.encode(state))
+        self.last_published = (w.step_index, w.t)
         self._published_state = (
             w.step_index,
             w.t,
