@@ -65,8 +65,9 @@ def test_broken_install_step_names_the_step(tmp_path):
 def test_no_tests_collected_is_a_failure():
     # a suite of its own, not one more xdist worker of this one
     env = {k: v for k, v in os.environ.items() if not k.startswith('PYTEST_XDIST')}
-    result = run(
-        [RLGL, 'test', 'tests/test_front_door.py', '-k', 'no_test_is_called_this'], env=env
+    result = run(  # -n 0: no xdist workers to bring up for nothing
+        [RLGL, 'test', '-n', '0', 'tests/test_front_door.py', '-k', 'no_test_is_called_this'],
+        env=env,
     )
     assert result.returncode == 1
     assert 'pytest collected no tests' in result.stderr

@@ -313,7 +313,7 @@ class Game:
         while settled is None or time.monotonic() < settled + SETTLE_TIME:
             if self.other_game_running():
                 raise RuntimeError(
-                    f'another game is running on ROS_DOMAIN_ID={domain}: '
+                    f'another game (or a bag play) is on ROS_DOMAIN_ID={domain}: '
                     f'run this one with another ROS_DOMAIN_ID'
                 )
             if settled is None and self.world.players_connected() and self.recorder_connected():
