@@ -58,10 +58,10 @@ def test_a_bad_command_is_refused_and_its_robot_faulted(world, bad):
     assert [(f['id'], f['t']) for f in world.game_summary()['faults']] == [(1, 0.0)]
 
 
-def test_a_paced_step_sends_its_verdicts_with_its_state(ros, tmp_path):
-    """A game stopped while it waits to release a step (Ctrl-C while pacing) has sent neither
-    that step's verdicts nor its state: a bag never holds verdicts of a step it has no state
-    of, and the summary agrees with the bag."""
+def test_a_paced_step_stopped_in_its_wait_publishes_its_state(ros, tmp_path):
+    """A step's verdicts go out at once (a command after its robot's FAULT verdict in the bag
+    was not taken), its state at its release; a game stopped (Ctrl-C) in between publishes
+    the state then, so the bag never ends with verdicts of a step it has no state of."""
     from rlgl_world.ros.world_node import WorldNode
 
     scenario_file = tmp_path / 'scenario.yaml'
@@ -81,11 +81,12 @@ def test_a_paced_step_sends_its_verdicts_with_its_state(ros, tmp_path):
     node._on_command(2, command(2, 0))
     node._tick()
     assert node.world.step_index == 1
-    assert node.published['/world/verdicts'] == 0 and node.published['/world/state'] == 1
-    assert node.game_summary()['faults'] == []  # what a stop now would report: state 0 only
-    node._release_at = 0.0  # the release is due
-    node._tick()
-    assert node.published['/world/verdicts'] == 1 and node.published['/world/state'] == 2
+    assert node.published['/world/verdicts'] == 1 and node.published['/world/state'] == 1
+    node.publish_pending()  # what the launcher does on a stop
+    assert node.published['/world/state'] == 2 and node.last_published == (1, 0.01)
+    node.publish_pending()  # nothing held back any more
+    assert node.published['/world/state'] == 2
+    assert [f['id'] for f in node.game_summary()['faults']] == [1]
 
 
 def test_a_command_for_another_step_is_ignored(world):

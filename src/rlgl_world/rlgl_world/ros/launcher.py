@@ -357,7 +357,11 @@ class Game:
         watch_at = 0.0
         while not self.world.done:
             spinner.spin()
-            StopSignals.check()
+            try:
+                StopSignals.check()
+            except StopRequested:
+                self.world.publish_pending()
+                raise
             self.recorder.check()  # a disk that filled up ends the game here
             if time.monotonic() >= watch_at:  # waitpid at 20 Hz, not once per message
                 watch_at = time.monotonic() + 0.05

@@ -91,7 +91,6 @@ class WorldNode(Node):
         # process takes them so, without a second delivery by DDS (the launcher's does).
         self.on_message = None
         self._newly_faulted = {}  # robot id -> why its player failed, applied at the next step
-        self._unsent_verdicts = []  # of the step taken, sent with its state
         self.last_published = (0, 0.0)  # (step, t) of the latest state sent
         self.on_step = None  # optional callback(world) after every step, for progress display
 
@@ -174,14 +173,6 @@ class WorldNode(Node):
     # -- the lock-step ---------------------------------------------------------------
     def _publish_step(self) -> None:
         w = self.world
-        verdicts, self._unsent_verdicts = self._unsent_verdicts, []
-        self.summary.add_verdicts(verdicts)
-        for v in verdicts:
-            out = Verdict(id=v.robot_id, kind=v.kind, step=v.step, speed=v.speed, reason=v.reason)
-            out.header.stamp = stamp_of(v.t)
-            self._send(self._verdict_pub, topics.VERDICTS, serialize_message(out))
-            if v.kind != Verdict.FINISHED:
-                self.get_logger().info(f'robot {v.robot_id}: {v.reason} (t = {v.t:.2f} s)')
         stamp = stamp_of(w.t)
         self._send(self._clock_pub, topics.CLOCK, CLOCK_CODEC.encode({'clock': stamp}))
         state = {
@@ -229,6 +220,13 @@ class WorldNode(Node):
         } - set(self._newly_faulted)
         self._deadline = time.monotonic() + self.step_timeout
         # Nobody to wait for (every live robot faulted): _tick advances, not a recursion per step.
+
+    def publish_pending(self) -> None:
+        """The state of a step taken and held back by pacing, published now: a game stopped
+        in that wait (Ctrl-C) ends with the state its sent verdicts judge."""
+        if self._release_at is not None and not self.done:
+            self._release_at = None
+            self._publish_step()
 
     def wait_for_delivery(self, timeout: float) -> bool:
         """Block until every reader has acknowledged what the world sent, or timeout seconds
@@ -309,10 +307,17 @@ class WorldNode(Node):
             or time.monotonic() - self._summarized_at >= STATS_LATENCY
         ):
             self._summarize()
-        # Its verdicts go out with the state they judge: a game stopped while pacing holds
-        # neither (a bag with verdicts of a step and no state of it misleads its reader).
-        self._unsent_verdicts = w.step(u, faulted=self._newly_faulted)
+        verdicts = w.step(u, faulted=self._newly_faulted)
+        self.summary.add_verdicts(verdicts)
         self._newly_faulted = {}
+        # Sent at once, not with the next state (which pacing may hold back): a command that
+        # comes after its robot's FAULT verdict in the bag was not taken (recording.py).
+        for v in verdicts:
+            out = Verdict(id=v.robot_id, kind=v.kind, step=v.step, speed=v.speed, reason=v.reason)
+            out.header.stamp = stamp_of(v.t)
+            self._send(self._verdict_pub, topics.VERDICTS, serialize_message(out))
+            if v.kind != Verdict.FINISHED:
+                self.get_logger().info(f'robot {v.robot_id}: {v.reason} (t = {v.t:.2f} s)')
         self._waiting = set()
         self.done = w.game_over()
         if self.on_step is not None:
