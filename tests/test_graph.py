@@ -276,6 +276,27 @@ def worker_pids(launcher):
 LONG_STEP_TIMEOUT = 120.0
 
 
+def can_be_pid_1() -> bool:
+    probe = ['unshare', '--pid', '--fork', '--mount-proc', 'true']
+    return subprocess.run(probe, capture_output=True, timeout=30).returncode == 0
+
+
+@pytest.mark.skipif(not can_be_pid_1(), reason='needs unshare --pid (root or CAP_SYS_ADMIN)')
+def test_a_launcher_that_is_pid_1_keeps_its_workers(tmp_path):
+    """In a container the launcher is pid 1 (./rlgl execs python): its workers took a parent
+    of pid 1 for a launcher gone and exited, so no game of two processes could start."""
+    result = subprocess.run(
+        ['unshare', '--pid', '--fork', '--mount-proc', sys.executable, '-m', 'rlgl_world.cli']
+        + ['run', '--robots', '2', '--duration', '1', '--processes', '2', '--no-progress']
+        + ['--out', str(tmp_path / 'bag')],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stderr
+    assert 'game over at t = 1.00 s' in result.stdout
+
+
 @pytest.mark.parametrize('signum', [signal.SIGKILL, signal.SIGTERM], ids=lambda s: s.name)
 def test_a_killed_worker_has_its_robots_faulted_at_once_naming_the_signal(tmp_path, signum):
     """Kill the process holding half the players: the launcher sees it end and the world faults

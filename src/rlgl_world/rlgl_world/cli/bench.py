@@ -387,9 +387,9 @@ def measure(mode: str, scenario, processes: int = 1) -> dict:
     }
 
 
-def _end_with_the_bench() -> None:
+def _end_with_the_bench(bench_pid: int) -> None:
     """A measured run's process ends with the bench's (the kernel sends it SIGTERM)."""
-    if not end_with_parent():
+    if not end_with_parent(bench_pid):
         os._exit(1)  # the bench was gone already
 
 
@@ -415,7 +415,10 @@ def measure_apart(mode: str, scenario, processes: int = 1) -> dict:
         flush=True,
     )
     with concurrent.futures.ProcessPoolExecutor(
-        1, mp_context=multiprocessing.get_context('spawn'), initializer=_end_with_the_bench
+        1,
+        mp_context=multiprocessing.get_context('spawn'),
+        initializer=_end_with_the_bench,
+        initargs=(os.getpid(),),
     ) as pool:
         return pool.submit(_measure_in_child, mode, scenario, processes, os.getpid()).result()
 

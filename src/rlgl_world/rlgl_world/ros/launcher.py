@@ -156,15 +156,18 @@ class StopSignals:
             raise StopRequested(signal.Signals(cls.received).name)
 
 
-def end_with_parent() -> bool:
-    """Have the kernel send SIGTERM (a clean stop, see StopSignals) when the parent dies.
+def end_with_parent(parent_pid: int) -> bool:
+    """Have the kernel send SIGTERM (a clean stop, see StopSignals) when the parent, process
+    parent_pid, dies; False if it died before (this process was handed to another: init, or a
+    subreaper).
 
     A check of os.getppid() in the spin loop is not enough: EventsExecutor.spin_once blocks
-    past its timeout when no event comes, and none comes once the launcher is gone.
+    past its timeout when no event comes, and none comes once the launcher is gone. The parent
+    is named, not taken to be gone when the parent is pid 1: a launcher in a container is.
     """
     pr_set_pdeathsig = 1
     ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
-    return os.getppid() != 1  # False: the parent died before prctl took effect
+    return os.getppid() == parent_pid
 
 
 def end_cause(returncode: int) -> str:
@@ -265,6 +268,7 @@ class Game:
                         'rlgl_world.ros.worker',
                         ','.join(map(str, ids)),
                         str(self.params_file),
+                        str(os.getpid()),
                     ]
                 ): ids
                 for ids in groups[1:]

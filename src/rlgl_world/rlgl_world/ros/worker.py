@@ -1,5 +1,5 @@
 """A process of players: started by the launcher (`python -m rlgl_world.ros.worker IDS
-PARAMS_FILE`), or by `./rlgl players` on another host."""
+PARAMS_FILE LAUNCHER_PID`), or by `./rlgl players` on another host."""
 
 import os
 import signal
@@ -71,7 +71,7 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     StopSignals.install()
     # An orphan would answer the next game's world.
-    if not end_with_parent():
+    if not end_with_parent(int(argv[2])):
         return 0
     code = run_worker([int(i) for i in argv[0].split(',')], argv[1])
     if StopSignals.received is not None:
