@@ -599,28 +599,36 @@ def test_players_in_every_process_offer_only_the_game_endpoints(tmp_path):
         game.close()
 
 
-def test_a_game_gets_more_time_to_connect_the_more_robots_it_has(tmp_path, monkeypatch):
-    """play_game once passed the base CONNECT_TIMEOUT (60 s) to every game, so a graph of 456
-    robots had no more time to discover itself than one of 2."""
+def test_a_worker_that_cannot_be_started_ends_those_started_before(tmp_path, monkeypatch):
+    """The workers were kept all at once, so a fork refused for the second left the first
+    outside the game's reach: it played on, unseen, for the rest of the launcher's life."""
+    from rlgl_world.core.scenario import Scenario
     from rlgl_world.ros import launcher
 
-    given = []
+    started, real_popen = [], subprocess.Popen
 
-    class Connecting:
-        def __init__(self, scenario, *args, **kwargs):
-            self.scenario = scenario
+    def popen(command, *args, **kwargs):
+        if 'rlgl_world.ros.worker' not in command:  # the bag's writer
+            return real_popen(command, *args, **kwargs)
+        if started:
+            raise OSError(11, 'Resource temporarily unavailable')
+        started.append(real_popen(command, *args, **kwargs))
+        return started[-1]
 
-        def connect(self, timeout=None):
-            given.append(
-                launcher.connect_timeout(self.scenario.n_robots) if timeout is None else timeout
-            )
-            raise RuntimeError('connected')
+    monkeypatch.setattr(launcher.subprocess, 'Popen', popen)
+    with pytest.raises(OSError, match='Resource temporarily unavailable'):
+        launcher.Game(Scenario(n_robots=3, duration=1.0), tmp_path / 'bag', 3, 0.0, 10.0, tmp_path)
+    [first] = started
+    assert first.poll() is not None, 'the first worker must be ended and reaped'
 
-        def close(self):
-            pass
 
-    monkeypatch.setattr(launcher, 'Game', Connecting)
-    for robots in (2, 456):
-        with pytest.raises(RuntimeError, match='connected'):
-            launcher.play_game(load_scenario(robots=robots, duration=1.0), tmp_path / f'{robots}')
-    assert given == [launcher.CONNECT_TIMEOUT + 1.0, launcher.CONNECT_TIMEOUT + 228.0]
+def test_a_game_gets_more_time_to_connect_the_more_robots_it_has():
+    """play_game once passed the base CONNECT_TIMEOUT (60 s) to every game, so a graph of 456
+    robots had no more time to discover itself than one of 2; and a game with remote players
+    got the join timeout alone (120 s where 456 robots need 288)."""
+    from rlgl_world.ros.launcher import CONNECT_TIMEOUT, JOIN_TIMEOUT, connect_timeouts
+
+    assert connect_timeouts(2, False, JOIN_TIMEOUT) == (CONNECT_TIMEOUT + 1.0, 0.0)
+    assert connect_timeouts(456, False, JOIN_TIMEOUT) == (CONNECT_TIMEOUT + 228.0, 0.0)
+    assert connect_timeouts(456, True, 30.0) == (CONNECT_TIMEOUT + 228.0, 30.0)
+    assert connect_timeouts(2, True, 600.0) == (600.0, 600.0)

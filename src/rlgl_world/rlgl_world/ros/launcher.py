@@ -186,6 +186,14 @@ def connect_timeout(n_robots: int) -> float:
     return CONNECT_TIMEOUT + CONNECT_TIMEOUT_PER_ROBOT * n_robots
 
 
+def connect_timeouts(n_robots: int, remote: bool, join_timeout: float) -> tuple[float, float]:
+    """(graph, join): wall seconds the whole graph of a game gets to connect, and its remote
+    players (if any) to join. A large game's own nodes need their connect_timeout however soon
+    the remote ones join."""
+    graph = connect_timeout(n_robots)
+    return (max(graph, join_timeout), join_timeout) if remote else (graph, 0.0)
+
+
 def split_players(ids, processes: int) -> list[list[int]]:
     """Players of process p (p = 0 is the launcher's own, with world, doll and recorder)."""
     return [[int(rid) for rid in ids[p::processes]] for p in range(processes)]
@@ -260,20 +268,10 @@ class Game:
             ]
             for node in self.nodes:
                 self.executor.add_node(node)
-            self.workers = {
-                subprocess.Popen(
-                    [
-                        sys.executable,
-                        '-m',
-                        'rlgl_world.ros.worker',
-                        ','.join(map(str, ids)),
-                        str(self.params_file),
-                        str(os.getpid()),
-                    ]
-                ): ids
-                for ids in groups[1:]
-                if ids
-            }
+            for ids in filter(None, groups[1:]):  # each kept at once: close() ends them all
+                command = [sys.executable, '-m', 'rlgl_world.ros.worker', ','.join(map(str, ids))]
+                command += [str(self.params_file), str(os.getpid())]
+                self.workers[subprocess.Popen(command)] = ids
             self._watched = dict(self.workers)  # the workers not yet seen to end
         except BaseException:
             self.close()
@@ -298,17 +296,18 @@ class Game:
             if self.recorder_node.count_publishers(topics.command_topic(rid).name) == 0
         ]
 
-    def connect(self, timeout: float | None = None) -> None:
-        """Wait for every node of the game, those of remote players included, up to timeout
-        (default: connect_timeout of its robots)."""
-        if timeout is None:
-            timeout = connect_timeout(self.scenario.n_robots)
-        deadline = time.monotonic() + timeout
+    def connect(self, join_timeout: float = 0.0) -> None:
+        """Wait for every node of the game, the remote players' up to join_timeout seconds
+        (connect_timeouts)."""
+        start = time.monotonic()
+        graph_timeout, join_timeout = connect_timeouts(
+            self.scenario.n_robots, bool(self.remote_players), join_timeout
+        )
         domain = os.environ.get('ROS_DOMAIN_ID', '0')
         if self.remote_players:
             ids = ','.join(map(str, self.remote_players))
             print(
-                f'rlgl: waiting up to {timeout:g} s for players {ids} to join: run '
+                f'rlgl: waiting up to {join_timeout:g} s for players {ids} to join: run '
                 f'`./rlgl players {ids}` on their host, with ROS_DOMAIN_ID={domain}',
                 file=sys.stderr,
                 flush=True,
@@ -322,17 +321,19 @@ class Game:
                 )
             if settled is None and self.world.players_connected() and self.recorder_connected():
                 settled = time.monotonic()
-            if time.monotonic() > deadline:
-                missing = self.missing_remote_players()
-                if missing:
-                    raise RuntimeError(
-                        f'players {missing} did not join within {timeout:g} s: run '
-                        f'`./rlgl players {",".join(map(str, missing))}` on their host, with '
-                        f'ROS_DOMAIN_ID={domain} and discovery reaching this host (README, '
-                        f'"Players on other hosts")'
-                    )
+            waited = time.monotonic() - start
+            # Only until the graph is complete: one that completes in the last second settles.
+            missing = self.missing_remote_players() if settled is None else []
+            if missing and waited > join_timeout:
                 raise RuntimeError(
-                    f'the node graph did not connect within {timeout:g} s '
+                    f'players {missing} did not join within {join_timeout:g} s: run '
+                    f'`./rlgl players {",".join(map(str, missing))}` on their host, with '
+                    f'ROS_DOMAIN_ID={domain} and discovery reaching this host (README, '
+                    f'"Players on other hosts")'
+                )
+            if settled is None and waited > graph_timeout:
+                raise RuntimeError(
+                    f'the node graph did not connect within {graph_timeout:g} s '
                     f'(players or recorder missing)'
                 )
             for worker, ids in self.workers.items():
@@ -568,7 +569,7 @@ def play_game(
         interrupted, shown = False, None
         wall0 = time.monotonic()
         try:
-            game.connect(join_timeout if remote_players else None)
+            game.connect(join_timeout)
             wall0 = time.monotonic()
             if progress is not None:
                 shown = progress(scenario.duration)
