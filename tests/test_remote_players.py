@@ -157,3 +157,44 @@ def test_players_refuse_a_robot_that_already_has_a_player(ros):
     assert 'robot 3 already has a player in this game (a publisher on /player_03/cmd)' in (
         refusal('2,3')
     )
+
+
+def test_a_remote_player_stopped_mid_game_says_so_and_its_robot_is_faulted_at_once(tmp_path):
+    """Ctrl-C on ./rlgl players ended it with 0, and the world learned of it only at the step
+    timeout (the bag's reason: no command). Now its robots are faulted at once, for the reason."""
+    import signal
+    import time
+
+    from game_checks import game_under_way
+
+    out = tmp_path / 'bag'
+    game = subprocess.Popen(
+        [*CLI, 'run', '--robots', '2', '--duration', '8', '--realtime', '2', '--no-progress']
+        + ['--out', str(out), '--remote-players', '2', '--join-timeout', '60']
+        + ['--step-timeout', '120'],  # a fault the world waited for would show
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    players = subprocess.Popen(
+        [*CLI, 'players', '2', '--join-timeout', '60'],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while not game_under_way(out):
+            assert time.monotonic() < deadline and game.poll() is None, 'the game did not start'
+            time.sleep(0.2)
+        players.send_signal(signal.SIGINT)
+        _, players_err = players.communicate(timeout=30)
+        stdout, stderr = game.communicate(timeout=60)
+    finally:
+        game.kill()
+        players.kill()
+    assert players.returncode == 130, players_err
+    assert 'Traceback' not in players_err
+    assert game.returncode == 0, stderr
+    assert 'robot 2: player process stopped by SIGINT' in stderr
+    assert 'game over at t = 8.00 s' in stdout

@@ -43,7 +43,7 @@ def main(argv=None) -> int:
                 file=sys.stderr,
                 flush=True,
             )
-            return run_worker(ids, str(params_file), watch_world=True)
+            return run_worker(ids, str(params_file), remote=True)
     except ValueError as exc:
         print(f'rlgl players: refusing to join: {exc}', file=sys.stderr)
         return 2
