@@ -198,3 +198,26 @@ def test_a_remote_player_stopped_mid_game_says_so_and_its_robot_is_faulted_at_on
     assert game.returncode == 0, stderr
     assert 'robot 2: player process stopped by SIGINT' in stderr
     assert 'game over at t = 8.00 s' in stdout
+
+
+def test_remote_players_that_never_find_the_world_give_up_after_the_join_timeout(tmp_path):
+    """A game found by its scenario that ends before its players' own nodes see its world
+    (refused, timed out, stopped) left ./rlgl players spinning for ever, silently."""
+    import yaml
+
+    from rlgl_world.ros.launcher import player_sections
+    from rlgl_world.ros.worker import WORLD_GONE
+
+    params = tmp_path / 'params.yaml'
+    params.write_text(yaml.safe_dump(player_sections(load_scenario(robots=2), 7, [2])))
+    worker = (
+        'import sys; from rlgl_world.ros.worker import run_worker; '
+        f'sys.exit(run_worker([2], {str(params)!r}, remote=True, join_timeout=1.0))'
+    )
+    result = subprocess.run(
+        [sys.executable, '-c', worker], capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == WORLD_GONE, result.stderr
+    assert 'no publisher of /world/state within 1 s: the game is gone; players [2] stop' in (
+        result.stderr
+    )

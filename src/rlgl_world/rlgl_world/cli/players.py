@@ -43,7 +43,7 @@ def main(argv=None) -> int:
                 file=sys.stderr,
                 flush=True,
             )
-            return run_worker(ids, str(params_file), remote=True)
+            return run_worker(ids, str(params_file), remote=True, join_timeout=args.join_timeout)
     except ValueError as exc:
         print(f'rlgl players: refusing to join: {exc}', file=sys.stderr)
         return 2

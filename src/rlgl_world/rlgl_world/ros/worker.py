@@ -24,13 +24,16 @@ WORLD_GONE = 1  # run_worker's return when the game's world left the graph mid-g
 WITHDRAW_TIMEOUT = 2.0  # wall seconds a stopped process gives the world to hear it has stopped
 
 
-def run_worker(player_ids: list[int], params_file: str, remote: bool = False) -> int:
+def run_worker(
+    player_ids: list[int], params_file: str, remote: bool = False, join_timeout: float = 0.0
+) -> int:
     """Run players until the game is over (0) or it is stopped by a signal (StopRequested,
     raised again).
 
     remote: players of another host (./rlgl players), which no launcher watches: also end,
     returning WORLD_GONE, once no world publishes the state any more (a host cut off from the
-    game: discovery drops the world after its lease, 20 s by default), and when stopped
+    game: discovery drops the world after its lease, 20 s by default) or none has within
+    join_timeout seconds (the game ended before these players found it), and when stopped
     mid-game tell the world (withdraw), so that their robots are faulted at once, for the
     reason, not at the step timeout. A launcher's worker instead ends with its launcher
     (end_with_parent), which faults its robots at once when it ends."""
@@ -45,6 +48,7 @@ def run_worker(player_ids: list[int], params_file: str, remote: bool = False) ->
     for node in nodes:
         executor.add_node(node)
     world_seen, look_at = False, 0.0
+    seen_by = time.monotonic() + join_timeout
     spinner = Spinner(executor, nodes[0])
     try:
         while context.ok() and not all(node.game_over for node in nodes):
@@ -66,6 +70,14 @@ def run_worker(player_ids: list[int], params_file: str, remote: bool = False) ->
                     )
                     return WORLD_GONE
                 world_seen |= world_there
+                if not world_seen and time.monotonic() > seen_by:
+                    print(
+                        f'rlgl players: no publisher of {topics.STATE.name} within '
+                        f'{join_timeout:g} s: the game is gone; players {player_ids} stop',
+                        file=sys.stderr,
+                        flush=True,
+                    )
+                    return WORLD_GONE
     except StopRequested as stop:
         if remote:
             withdraw(nodes, f'player process stopped by {stop}')
