@@ -599,6 +599,33 @@ def test_players_in_every_process_offer_only_the_game_endpoints(tmp_path):
         game.close()
 
 
+def test_a_game_stopped_while_pacing_publishes_the_state_it_holds(tmp_path, monkeypatch):
+    """Stopped (Ctrl-C) in the wait before a step's release, the world has stepped and sent
+    that step's verdicts: the state is published then, and the bag ends with it."""
+    from rlgl_world.core.scenario import Scenario
+    from rlgl_world.ros import launcher
+
+    game = launcher.Game(
+        Scenario(n_robots=2, duration=5.0), tmp_path / 'bag', 1, 0.5, 10.0, tmp_path
+    )
+    try:
+        game.connect()
+
+        def stop_in_the_wait():
+            if game.world.world.step_index >= 5 and game.world._release_at is not None:
+                raise launcher.StopRequested('SIGINT')
+
+        monkeypatch.setattr(launcher.StopSignals, 'check', stop_in_the_wait)
+        with pytest.raises(launcher.StopRequested):
+            game.play()
+        held = game.world.world.step_index
+        assert game.world.last_published == (held, game.world.world.t)
+    finally:
+        game.close()
+    rec = recording.load(tmp_path / 'bag')
+    assert rec.steps[-1] == held
+
+
 def test_a_worker_that_cannot_be_started_ends_those_started_before(tmp_path, monkeypatch):
     """The workers were kept all at once, so a fork refused for the second left the first
     outside the game's reach: it played on, unseen, for the rest of the launcher's life."""

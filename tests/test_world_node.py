@@ -161,6 +161,43 @@ def world_state(game_id, game_over=False) -> bytes:
     )
 
 
+def test_a_stopped_remote_player_withdraws_only_a_robot_in_play(ros):
+    """A player stopped while it waits for its game to start (or after its robot is out) sends
+    no failure: its replacement would have been faulted at step 0. One in play does."""
+    from ros_support import latched
+
+    from rlgl_world.ros.worker import withdraw
+
+    failures = []
+    ros.node('failures').create_subscription(
+        PlayerFailure, '/players/failures', failures.append, latched(1000)
+    )
+    player = player_node(ros)
+    withdraw([player], 'player process stopped by SIGINT')
+    assert player.count_publishers('/players/failures') == 0
+    player._on_state(world_state(GAME + 1))  # another game's
+    withdraw([player], 'player process stopped by SIGINT')
+    assert player.count_publishers('/players/failures') == 0
+    player._on_state(world_state(GAME))
+    withdraw([player], 'player process stopped by SIGINT')
+    assert ros.spin_until(lambda: failures, timeout=10)
+    assert [(f.game_id, f.id, f.reason) for f in failures] == [
+        (GAME, 1, 'player process stopped by SIGINT')
+    ]
+
+
+def test_a_failure_reported_once_the_game_is_over_or_twice_faults_nothing(world):
+    """Logged as a fault only when it faults: a remote player stopped as the game ended, or
+    one already faulted, wrote 'fault policy from now on' for nothing."""
+    failure = PlayerFailure(game_id=GAME, id=2, reason='player process stopped by SIGINT')
+    assert world.fault([2], 'first') == [2]
+    assert world.fault([2], 'again') == []
+    world.done = True
+    assert world.fault([1], 'after the end') == []
+    world._on_player_failure(failure)  # no log line, nothing faulted
+    assert world._newly_faulted == {2: 'first'}
+
+
 def test_a_player_answers_only_its_own_game(ros):
     """A player given the game's id ignores the world states of another game on the domain."""
     from rclpy.serialization import deserialize_message

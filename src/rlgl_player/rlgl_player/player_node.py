@@ -138,6 +138,7 @@ class PlayerNode(Node):
         self.robot_id = self.params.robot_id
         self.controller = None
         self.game_over = False
+        self.in_play = False  # the latest state of its game has its robot acting
         self.failure = None  # why this player acts no more (a callback raised), or None
         self._failure_pub = None  # made on failure only: a game without one has no such endpoint
         self._lights = {}  # (phase k, Light.state) -> Light, every light heard
@@ -209,6 +210,9 @@ class PlayerNode(Node):
             self.game_id = parsed.state.game_id
         if parsed.state.game_id != self.game_id:
             return  # another game on the same ROS domain
+        self.in_play = not parsed.state.game_over and (
+            self.robot_id in parsed.index and self.robot_id not in parsed.not_acting
+        )
         self._pending = parsed
         self._try_act()
 

@@ -360,17 +360,17 @@ class Game:
         self.world.on_step = on_step
         self.world.start()
         watch_at = 0.0
-        while not self.world.done:
-            spinner.spin()
-            try:
+        try:
+            while not self.world.done:
+                spinner.spin()
                 StopSignals.check()
-            except StopRequested:
-                self.world.publish_pending()
-                raise
-            self.recorder.check()  # a disk that filled up ends the game here
-            if time.monotonic() >= watch_at:  # waitpid at 20 Hz, not once per message
-                watch_at = time.monotonic() + 0.05
-                self.watch_workers()
+                self.recorder.check()  # a disk that filled up ends the game here
+                if time.monotonic() >= watch_at:  # waitpid at 20 Hz, not once per message
+                    watch_at = time.monotonic() + 0.05
+                    self.watch_workers()
+        except BaseException:  # a stop (Ctrl-C), a failed recording, ...
+            self.world.publish_pending()
+            raise
         self.drain()
 
     def watch_workers(self) -> None:

@@ -22,6 +22,7 @@ from rlgl_world.ros.spinner import Spinner
 
 WORLD_GONE = 1  # run_worker's return when the game's world left the graph mid-game
 WITHDRAW_TIMEOUT = 2.0  # wall seconds a stopped process gives the world to hear it has stopped
+WORLD_LEASE = 20.0  # Fast DDS's default lease: a world not seen within it may yet be found
 
 
 def run_worker(
@@ -48,7 +49,8 @@ def run_worker(
     for node in nodes:
         executor.add_node(node)
     world_seen, look_at = False, 0.0
-    seen_by = time.monotonic() + join_timeout
+    # this process's participant finds the world anew, however soon discover_game's did
+    seen_by = time.monotonic() + max(join_timeout, WORLD_LEASE)
     spinner = Spinner(executor, nodes[0])
     try:
         while context.ok() and not all(node.game_over for node in nodes):
@@ -79,6 +81,8 @@ def run_worker(
                     )
                     return WORLD_GONE
     except StopRequested as stop:
+        if all(node.game_over for node in nodes):
+            return 0  # the stop came with the final state: the game ended
         if remote:
             withdraw(nodes, f'player process stopped by {stop}')
         raise
@@ -92,9 +96,10 @@ def run_worker(
 
 
 def withdraw(nodes: list[PlayerNode], reason: str) -> None:
-    """A PlayerFailure with reason for every robot of nodes still in the game, delivered within
-    WITHDRAW_TIMEOUT as far as the world can be reached."""
-    playing = [n for n in nodes if not n.game_over and n.failure is None and n.game_id != 0]
+    """A PlayerFailure with reason for every robot of nodes in play (not before the game has
+    started for it: a player stopped while it waits to join leaves its robot to the next one),
+    delivered within WITHDRAW_TIMEOUT as far as the world can be reached."""
+    playing = [n for n in nodes if n.in_play and n.failure is None]
     if not playing:
         return
     publisher = playing[0].create_publisher(

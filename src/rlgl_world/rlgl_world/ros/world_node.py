@@ -378,22 +378,27 @@ class WorldNode(Node):
         return self.summary.summary(source=source)
 
     def _on_player_failure(self, msg: PlayerFailure) -> None:
-        if msg.game_id == self.game_id:
+        if msg.game_id == self.game_id and self.fault([msg.id], msg.reason):
             self.get_logger().error(f'robot {msg.id}: {msg.reason}: fault policy from now on')
-            self.fault([msg.id], msg.reason)
 
-    def fault(self, robot_ids, reason: str) -> None:
+    def fault(self, robot_ids, reason: str) -> list[int]:
         """Fault these robots at once (their player reported its failure, or the launcher saw
         their process end): FAULT verdicts with the reason at this step, and the step goes on
-        without waiting for them."""
+        without waiting for them. Returns those it faults (none once the game is over, nor one
+        eliminated or faulted already)."""
+        faulted = []
         for rid in robot_ids:
             rid = int(rid)
-            if rid in self._index and self.world.status[self._index[rid]] not in (
-                Status.ELIMINATED,
-                Status.FAULT,
+            if (
+                not self.done
+                and rid in self._index
+                and self.world.status[self._index[rid]] not in (Status.ELIMINATED, Status.FAULT)
+                and rid not in self._newly_faulted
             ):
-                self._newly_faulted.setdefault(rid, reason)
+                self._newly_faulted[rid] = reason
                 self._waiting.discard(rid)
+                faulted.append(rid)
+        return faulted
 
     def _tick(self) -> None:
         now = time.monotonic()
