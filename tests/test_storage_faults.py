@@ -309,13 +309,19 @@ def record(ros, recorder, publisher, steps):
     ros.spin_until(lambda: recorder.counts[TOPIC.name] >= steps[-1], timeout=10)
 
 
-def test_a_killed_writer_process_stops_the_recording_and_keeps_what_was_flushed(ros, tmp_path):
-    node = ros.node('storage_fault')
-    recorder = BagRecorder(node, tmp_path / 'bag', [TOPIC], flush_period=None)
+def recording_of_ten(ros, bag, name):
+    """(recorder, publisher): a recorder of TOPIC to bag, its first 10 steps flushed."""
+    node = ros.node(name)
+    recorder = BagRecorder(node, bag, [TOPIC], flush_period=None)
     publisher = node.create_publisher(WorldState, TOPIC.name, reliable(100))
     assert ros.spin_until(lambda: publisher.get_subscription_count() > 0)
     record(ros, recorder, publisher, range(1, 11))
     recorder.flush()
+    return recorder, publisher
+
+
+def test_a_killed_writer_process_stops_the_recording_and_keeps_what_was_flushed(ros, tmp_path):
+    recorder, publisher = recording_of_ten(ros, tmp_path / 'bag', 'storage_fault')
     recorder.check()  # nothing failed yet
     os.kill(recorder.writer_pid, signal.SIGKILL)
     record(ros, recorder, publisher, range(11, 21))
@@ -343,12 +349,7 @@ def test_a_writer_that_stalls_stops_the_game_and_still_finishes_its_bag(
     while it is waited for to end. The late answer to the flush given up on was taken for the
     close's (and the message said the bag had no metadata.yaml)."""
     monkeypatch.setattr(bag_file_module, 'REPLY_TIMEOUT', 2.0)
-    node = ros.node('storage_stall')
-    recorder = BagRecorder(node, tmp_path / 'bag', [TOPIC], flush_period=None)
-    publisher = node.create_publisher(WorldState, TOPIC.name, reliable(100))
-    assert ros.spin_until(lambda: publisher.get_subscription_count() > 0)
-    record(ros, recorder, publisher, range(1, 11))
-    recorder.flush()
+    recorder, publisher = recording_of_ten(ros, tmp_path / 'bag', 'storage_stall')
     os.kill(recorder.writer_pid, signal.SIGSTOP)  # as a process blocked on a hung disk
     try:
         record(ros, recorder, publisher, range(11, 21))

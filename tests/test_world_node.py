@@ -11,8 +11,8 @@ from rlgl_world.core.scenario import Scenario
 from rlgl_world.core.scenario_file import scenario_to_yaml
 
 
-@pytest.fixture
-def world(ros, tmp_path):
+def started_world(ros, tmp_path, *parameters):
+    """A world node of a 2-robot game GAME, started: step 0 published, robots 1 and 2 awaited."""
     from rlgl_world.ros.world_node import WorldNode
 
     scenario_file = tmp_path / 'scenario.yaml'
@@ -23,11 +23,17 @@ def world(ros, tmp_path):
             Parameter('scenario_file', value=str(scenario_file)),
             Parameter('autostart', value=False),
             Parameter('game_id', value=GAME),
+            *parameters,
         ],
     )
     ros.nodes.append(node)
-    node.start()  # publishes step 0 and waits for robots 1 and 2
+    node.start()
     return node
+
+
+@pytest.fixture
+def world(ros, tmp_path):
+    return started_world(ros, tmp_path)
 
 
 GAME = 7
@@ -62,21 +68,8 @@ def test_a_paced_step_stopped_in_its_wait_publishes_its_state(ros, tmp_path):
     """A step's verdicts go out at once (a command after its robot's FAULT verdict in the bag
     was not taken), its state at its release; a game stopped (Ctrl-C) in between publishes
     the state then, so the bag never ends with verdicts of a step it has no state of."""
-    from rlgl_world.ros.world_node import WorldNode
-
-    scenario_file = tmp_path / 'scenario.yaml'
-    scenario_to_yaml(Scenario(n_robots=2, duration=1.0), scenario_file)
-    node = WorldNode(
-        context=ros.context,
-        parameter_overrides=[
-            Parameter('scenario_file', value=str(scenario_file)),
-            Parameter('autostart', value=False),
-            Parameter('game_id', value=GAME),
-            Parameter('realtime_factor', value=1e-6),  # the next release is days away
-        ],
-    )
-    ros.nodes.append(node)
-    node.start()
+    # the next release is days away
+    node = started_world(ros, tmp_path, Parameter('realtime_factor', value=1e-6))
     node._on_command(1, command(1, 0, ux=math.nan))  # robot 1 faulted by step 1
     node._on_command(2, command(2, 0))
     node._tick()
