@@ -599,11 +599,13 @@ def test_players_in_every_process_offer_only_the_game_endpoints(tmp_path):
         game.close()
 
 
-def test_a_game_stopped_while_pacing_publishes_the_state_it_holds(tmp_path, monkeypatch):
-    """Stopped (Ctrl-C) in the wait before a step's release, the world has stepped and sent
-    that step's verdicts: the state is published then, and the bag ends with it."""
+@pytest.mark.parametrize('ended_by', ['a stop', 'a failed recording'])
+def test_a_game_stopped_while_pacing_publishes_the_state_it_holds(tmp_path, monkeypatch, ended_by):
+    """Stopped (Ctrl-C, a disk full) in the wait before a step's release, the world has stepped
+    and sent that step's verdicts: the state is published then, and the bag ends with it."""
     from rlgl_world.core.scenario import Scenario
     from rlgl_world.ros import launcher
+    from rlgl_world.ros.recorder import RecordingFailed
 
     game = launcher.Game(
         Scenario(n_robots=2, duration=5.0), tmp_path / 'bag', 1, 0.5, 10.0, tmp_path
@@ -611,12 +613,19 @@ def test_a_game_stopped_while_pacing_publishes_the_state_it_holds(tmp_path, monk
     try:
         game.connect()
 
-        def stop_in_the_wait():
-            if game.world.world.step_index >= 5 and game.world._release_at is not None:
-                raise launcher.StopRequested('SIGINT')
+        error = (
+            launcher.StopRequested('SIGINT') if ended_by == 'a stop' else RecordingFailed('full')
+        )
 
-        monkeypatch.setattr(launcher.StopSignals, 'check', stop_in_the_wait)
-        with pytest.raises(launcher.StopRequested):
+        def end_in_the_wait():
+            if game.world.world.step_index >= 5 and game.world._release_at is not None:
+                raise error
+
+        if ended_by == 'a stop':
+            monkeypatch.setattr(launcher.StopSignals, 'check', end_in_the_wait)
+        else:
+            monkeypatch.setattr(game.recorder, 'check', end_in_the_wait)
+        with pytest.raises(type(error)):
             game.play()
         held = game.world.world.step_index
         assert game.world.last_published == (held, game.world.world.t)

@@ -210,9 +210,9 @@ def test_remote_players_that_never_find_the_world_give_up_after_the_join_timeout
 
     params = tmp_path / 'params.yaml'
     params.write_text(yaml.safe_dump(player_sections(load_scenario(robots=2), 7, [2])))
-    worker = (
-        'import sys; from rlgl_world.ros.worker import run_worker; '
-        f'sys.exit(run_worker([2], {str(params)!r}, remote=True, join_timeout=1.0))'
+    worker = (  # a lease of 1 s, not 20, for the test's sake
+        'import sys; from rlgl_world.ros import worker; worker.WORLD_LEASE = 1.0; '
+        f'sys.exit(worker.run_worker([2], {str(params)!r}, remote=True, join_timeout=0.5))'
     )
     result = subprocess.run(
         [sys.executable, '-c', worker], capture_output=True, text=True, timeout=60

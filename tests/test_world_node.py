@@ -130,7 +130,7 @@ def player_node(ros):
     return node
 
 
-def world_state(game_id, game_over=False) -> bytes:
+def world_state(game_id, game_over=False, status=(0, 0)) -> bytes:
     from rclpy.serialization import serialize_message
 
     from rlgl_msgs.msg import WorldState
@@ -146,7 +146,7 @@ def world_state(game_id, game_over=False) -> bytes:
             y=[1.0, 1.0],
             vx=[0.0, 0.0],
             vy=[0.0, 0.0],
-            status=[0, 0],
+            status=list(status),
             accel_limit=[0.3, 0.3],
             speed_limit=[2.0, 2.0],
             radius=[0.3, 0.3],
@@ -169,6 +169,9 @@ def test_a_stopped_remote_player_withdraws_only_a_robot_in_play(ros):
     withdraw([player], 'player process stopped by SIGINT')
     assert player.count_publishers('/players/failures') == 0
     player._on_state(world_state(GAME + 1))  # another game's
+    withdraw([player], 'player process stopped by SIGINT')
+    assert player.count_publishers('/players/failures') == 0
+    player._on_state(world_state(GAME, status=(Status.ELIMINATED, Status.PLAYING)))  # out
     withdraw([player], 'player process stopped by SIGINT')
     assert player.count_publishers('/players/failures') == 0
     player._on_state(world_state(GAME))

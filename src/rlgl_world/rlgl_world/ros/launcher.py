@@ -381,12 +381,13 @@ class Game:
                 continue
             del self._watched[worker]
             cause = f'player process {worker.pid} {end_cause(worker.returncode)}'
-            print(
-                f'rlgl: {cause} mid-game: its robots {ids} faulted',
-                file=sys.stderr,
-                flush=True,
-            )
-            self.world.fault(ids, cause)
+            faulted = self.world.fault(ids, cause)  # not those out of the game already
+            if faulted:
+                print(
+                    f'rlgl: {cause} mid-game: its robots {faulted} faulted',
+                    file=sys.stderr,
+                    flush=True,
+                )
 
     def drain(self, timeout: float = 5.0) -> None:
         """Spin until the recorder holds every message the world published, and the light the

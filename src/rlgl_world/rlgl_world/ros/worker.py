@@ -50,7 +50,8 @@ def run_worker(
         executor.add_node(node)
     world_seen, look_at = False, 0.0
     # this process's participant finds the world anew, however soon discover_game's did
-    seen_by = time.monotonic() + max(join_timeout, WORLD_LEASE)
+    find_within = max(join_timeout, WORLD_LEASE)
+    seen_by = time.monotonic() + find_within
     spinner = Spinner(executor, nodes[0])
     try:
         while context.ok() and not all(node.game_over for node in nodes):
@@ -75,7 +76,7 @@ def run_worker(
                 if not world_seen and time.monotonic() > seen_by:
                     print(
                         f'rlgl players: no publisher of {topics.STATE.name} within '
-                        f'{join_timeout:g} s: the game is gone; players {player_ids} stop',
+                        f'{find_within:g} s: the game is gone; players {player_ids} stop',
                         file=sys.stderr,
                         flush=True,
                     )
