@@ -129,11 +129,10 @@ def test_bag_info_names_the_qos_of_a_metadata_version_before_9(recorded, tmp_pat
     info['version'] = 8
     for entry in info['topics_with_message_count']:
         meta = entry['topic_metadata']
-        latched = meta['offered_qos_profiles'][0]['durability'] == 'transient_local'
-        depth = meta['offered_qos_profiles'][0]['depth']
-        meta['offered_qos_profiles'] = yaml.safe_dump(
-            [{'history': 1, 'depth': depth, 'reliability': 1, 'durability': 1 if latched else 2}]
-        )
+        [profile] = meta['offered_qos_profiles']
+        latched = profile['durability'] == 'transient_local'
+        numbers = {'history': 1, 'reliability': 1, 'durability': 1 if latched else 2}
+        meta['offered_qos_profiles'] = yaml.safe_dump([{**profile, **numbers, 'liveliness': 1}])
     (old / 'metadata.yaml').write_text(yaml.safe_dump(metadata))
     result = cli('bag', 'info', str(old))
     assert result.returncode == 0, result.stderr

@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
-from rosbags.interfaces import QosDurability, QosHistory, QosReliability
+from rosbags.interfaces import Qos
+from rosbags.rosbag2.metadata import parse_qos
 
 from rlgl_world.offline.bag_types import iter_raw_messages, recorded_topics
 
@@ -44,27 +45,8 @@ class BagInfo:
     complete: bool = True  # False: no metadata.yaml (recorder killed)
 
 
-def _qos_text(reliability, durability, history, depth: int) -> str:
-    """Each policy a name, as metadata.yaml version 9 and MCAP channels keep it, or the rmw
-    enum's number, as versions before 9 do (ros2 bag info shows them by name)."""
-    names = [
-        _policy_name(enum, value)
-        for enum, value in (
-            (QosReliability, reliability),
-            (QosDurability, durability),
-            (QosHistory, history),
-        )
-    ]
-    return f'{names[0]}, {names[1]}, {names[2]} {depth}'.lower()
-
-
-def _policy_name(enum, value) -> str:
-    if isinstance(value, int) and not isinstance(value, bool):
-        try:
-            return enum(value).name
-        except ValueError:  # a number no rmw gives: shown as it is
-            return str(value)
-    return str(value)
+def _qos_text(q: Qos) -> str:
+    return f'{q.reliability.name}, {q.durability.name}, {q.history.name} {q.depth}'.lower()
 
 
 def bag_info(bag: Path | str) -> BagInfo:
@@ -91,19 +73,15 @@ def _from_metadata(directory: Path, metadata: Path) -> BagInfo:
     topics = []
     for entry in info['topics_with_message_count']:
         meta = entry['topic_metadata']
-        profiles = meta.get('offered_qos_profiles') or []
-        if isinstance(profiles, str):  # metadata version < 9 keeps them as one YAML string
-            profiles = yaml.safe_load(profiles) or []
-        q = profiles[0] if profiles else None
+        # a list of names (version 9) or one YAML string of rmw enum numbers (before 9)
+        profiles = parse_qos(meta.get('offered_qos_profiles') or [])
         topics.append(
             TopicInfo(
                 meta['name'],
                 meta['type'],
                 int(entry['message_count']),
                 meta.get('serialization_format', 'cdr'),
-                _qos_text(q['reliability'], q['durability'], q['history'], q['depth'])
-                if q
-                else '',
+                _qos_text(profiles[0]) if profiles else '',
             )
         )
     files = list(info['relative_file_paths'])
@@ -130,16 +108,13 @@ def _from_records(path: Path) -> BagInfo:
         last = raw.timestamp if last is None else max(last, raw.timestamp)
     topics = []
     for name, (type_name, profiles) in recorded.items():
-        q = profiles[0] if profiles else None
         topics.append(
             TopicInfo(
                 name,
                 type_name,
                 counts[name],
                 'cdr',
-                _qos_text(q.reliability.name, q.durability.name, q.history.name, q.depth)
-                if q
-                else '',
+                _qos_text(profiles[0]) if profiles else '',
             )
         )
     files = [path] if path.is_file() else sorted(path.glob('*.mcap'))

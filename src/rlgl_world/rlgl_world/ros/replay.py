@@ -7,7 +7,6 @@ for it, so latched topics (light, schedule, verdicts, scenario) stay latched. Wo
 bag whose recorder was killed, up to its last message on disk.
 """
 
-import os
 import time
 
 import rclpy
@@ -15,6 +14,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from rlgl_doll import topics as game_topics
+from rlgl_world.ros.graph import domain
 from rlgl_world.ros.launcher import StopSignals
 from rlgl_world.ros.recorder import message_class
 
@@ -44,9 +44,8 @@ class GameOnDomain(RuntimeError):
 def _refuse_a_world(node, own_state: bool) -> None:
     others = node.count_publishers(game_topics.STATE.name) - own_state
     if others > 0:
-        domain = os.environ.get('ROS_DOMAIN_ID', '0') or '0'
         raise GameOnDomain(
-            f'a world is on ROS_DOMAIN_ID={domain} ({others} other publisher(s) of '
+            f'a world is on ROS_DOMAIN_ID={domain()} ({others} other publisher(s) of '
             f"{game_topics.STATE.name}: a game's or another bag play's): play the bag on "
             f'another ROS_DOMAIN_ID'
         )
@@ -73,14 +72,15 @@ def replay(topics: dict, messages: list, rate: float, delay: float, on_publish=N
             for topic, (msgtype, profiles) in topics.items()
         }
         _wait_until(time.monotonic() + delay)
-        _refuse_a_world(node, game_topics.STATE.name in publishers)
+        own_state = game_topics.STATE.name in publishers
+        _refuse_a_world(node, own_state)
         wall0, stamp0 = time.monotonic(), messages[0].timestamp
         checked = wall0
         for message in messages:
             if rate > 0:
                 _wait_until(wall0 + (message.timestamp - stamp0) * 1e-9 / rate)
             if time.monotonic() - checked >= WORLD_CHECK_PERIOD:
-                _refuse_a_world(node, game_topics.STATE.name in publishers)
+                _refuse_a_world(node, own_state)
                 checked = time.monotonic()
             publishers[message.topic].publish(message.data)
             if on_publish is not None:
